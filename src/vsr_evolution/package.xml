@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>vsr_evolution</name>
+  <version>0.1.0</version>
+  <description>Evolution side of the VSR system: bodies, the genetic algorithm, the reference run and the population-manager node.</description>
+  <maintainer email="vsr@example.org">VSR evolution developers</maintainer>
+  <license>MIT</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>vsr_msgs</exec_depend>
+  <exec_depend>vsr_sim</exec_depend>
+  <exec_depend>vsr_learner</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

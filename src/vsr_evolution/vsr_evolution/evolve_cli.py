@@ -1,0 +1,108 @@
+"""vsr-evolve: a whole evolution in one process (the reference run), or on a local pool.
+
+Writes generations.csv and result.json (identical for the same command and seed, with
+any --jobs) and run.log (timings and host) into --out.
+"""
+import argparse
+import dataclasses
+import multiprocessing
+import platform
+import sys
+import time
+from datetime import timedelta
+from pathlib import Path
+
+from tqdm import tqdm
+
+from vsr_evolution.records import write_generations, write_result
+from vsr_evolution.run import RunConfig, evolve
+from vsr_learner.job import run_job
+from vsr_learner.strategies import STRATEGIES
+from vsr_sim.tasks import TASKS
+
+HELP = {
+    "task": f"one of {', '.join(TASKS)}",
+    "strategy": f"one of {', '.join(STRATEGIES)}",
+    "pop": "population size",
+    "gens": "generations",
+    "evals": "evaluated samples per body (n_final)",
+    "n0": "inherited (or first random) samples per body",
+    "seed": "run seed: every random stream derives from it",
+    "tournament": "tournament size of parent selection",
+    "il_sigma": "mutation sigma of the individual learner's theta",
+    "distance_inputs_always": "give every task the 321-parameter brain (distance inputs 0 without a package)",
+}
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """One option per RunConfig field, with the paper's defaults."""
+    for field in dataclasses.fields(RunConfig):
+        flag = "--" + field.name.replace("_", "-")
+        if field.type in (bool, "bool"):
+            parser.add_argument(flag, action="store_true", help=HELP[field.name])
+        else:
+            kind = {"int": int, "float": float, "str": str}.get(field.type, field.type)
+            parser.add_argument(flag, type=kind, default=field.default,
+                                help=f"{HELP[field.name]} (default {field.default})")
+
+
+def config_from(options: argparse.Namespace) -> RunConfig:
+    return RunConfig(**{f.name: getattr(options, f.name) for f in dataclasses.fields(RunConfig)})
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="vsr-evolve", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_config_arguments(parser)
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    options = parser.parse_args(argv)
+    try:
+        config = config_from(options)
+    except ValueError as error:
+        parser.error(str(error))
+    if options.jobs < 1:
+        parser.error("--jobs must be >= 1")
+    options.out.mkdir(parents=True, exist_ok=True)
+
+    started = time.monotonic()
+    total_jobs = config.pop * config.gens
+    bar = tqdm(total=total_jobs, unit="robot", desc="learning", file=sys.stderr)
+    log = open(options.out / "run.log", "w")
+    log.write(f"host {platform.node()}\nstarted {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+              f"command {' '.join(sys.argv)}\njobs {options.jobs}\n")
+    pool = multiprocessing.get_context("spawn").Pool(options.jobs) if options.jobs > 1 else None
+
+    def evaluate(jobs):
+        mapped = pool.imap_unordered(run_job, jobs) if pool else map(run_job, jobs)
+        results = []
+        for result in mapped:
+            results.append(result)
+            bar.update()
+        return results
+
+    def report(stats):
+        elapsed = time.monotonic() - started
+        done = (stats.generation + 1) * config.pop
+        eta = elapsed / done * (total_jobs - done)
+        line = (f"generation {stats.generation + 1}/{config.gens}: best q {stats.best_q:.3f}, "
+                f"median q {stats.median_q:.3f}, diversity {stats.diversity:.2f}, "
+                f"episodes {stats.episodes}, elapsed {timedelta(seconds=round(elapsed))}, "
+                f"ETA {timedelta(seconds=round(eta))}")
+        tqdm.write(line)
+        log.write(f"{line}\n")
+        log.flush()
+
+    try:
+        run = evolve(config, evaluate, report)
+    finally:
+        bar.close()
+        if pool:
+            pool.close()
+            pool.join()
+    write_generations(options.out / "generations.csv", run.generations)
+    write_result(options.out / "result.json", run)
+    log.write(f"finished in {time.monotonic() - started:.1f} s\n")
+    log.close()
+    print(f"q* = {run.q_star:.3f}; results in {options.out}/ (generations.csv, result.json, run.log)")
+    return 0

@@ -1,0 +1,34 @@
+"""The files a run leaves in its output folder, identical for identical runs.
+
+generations.csv and result.json hold only what the seed and settings decide (floats
+in full precision), so two runs can be compared byte for byte; timings and host names
+go to run.log.
+"""
+import csv
+import json
+from pathlib import Path
+
+from vsr_evolution.run import GenerationStats, RunResult
+
+GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes")
+
+
+def write_generations(path: Path, generations: list[GenerationStats]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(GENERATION_FIELDS)
+        for g in generations:
+            writer.writerow([g.generation, repr(g.best_q), repr(g.median_q), repr(g.diversity), g.episodes])
+
+
+def write_result(path: Path, run: RunResult) -> None:
+    result = {
+        "q_star": run.q_star,
+        "generation": run.best.generation,
+        "robot": run.best.robot,
+        "body": run.best_body.tolist(),
+        "parameters": run.best.brain.tolist(),
+        "seed": run.config.seed,
+        "config": run.config.as_dict(),
+    }
+    Path(path).write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

@@ -1,0 +1,156 @@
+"""The evolution loop (SPEC.md, Evolution), written against an `evaluate(jobs)` callback.
+
+The loop makes each generation's learning jobs (bodies, and the samples their strategy
+inherits), hands them to `evaluate`, and breeds the next generation from the results.
+Whoever evaluates (this process, a process pool, the distributed system) must return one
+result per job; the results do not depend on who computed them, so neither does the run.
+"""
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from vsr_evolution.genotype import diversity, mutate, mutate_theta, random_body
+from vsr_learner.bo import BOSettings
+from vsr_learner.job import LearningJob, LearningResult
+from vsr_learner.strategies import SOCIAL, Teacher, check_strategy, choose
+from vsr_sim.seeding import stream
+from vsr_sim.tasks import make_task
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that decides a run; the defaults are the paper's."""
+    task: str = "simple"
+    strategy: str = "best-many"
+    pop: int = 200
+    gens: int = 50
+    evals: int = 50              # n_final: evaluated samples per body
+    n0: int = 8                  # inherited samples (or random ones in generation 0)
+    seed: int = 0
+    tournament: int = 4
+    il_sigma: float = 0.1        # mutation of the individual learner's theta
+    distance_inputs_always: bool = False   # the 321-parameter brain on every task
+
+    def __post_init__(self):
+        check_strategy(self.strategy)
+        for name in ("pop", "gens", "evals", "n0", "tournament"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if not self.il_sigma >= 0:
+            raise ValueError(f"il_sigma must be >= 0, got {self.il_sigma!r}")
+        self.bo_settings()      # n0 <= evals
+        self.make_task()        # a known task
+
+    def bo_settings(self) -> BOSettings:
+        return BOSettings(n_final=self.evals, n_0=self.n0)
+
+    def make_task(self, generation: int = 0):
+        """The task of one generation (Catch draws its package offsets per generation)."""
+        return make_task(self.task, self.distance_inputs_always, stream(self.seed, generation, "task"))
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Member:
+    """A genotype of the population: a body, and for individual learning its theta."""
+    body: np.ndarray
+    theta: np.ndarray | None = None
+    parent: int | None = None        # index in the previous generation
+
+
+@dataclass(frozen=True)
+class GenerationStats:
+    generation: int
+    best_q: float
+    median_q: float
+    diversity: float
+    episodes: int                    # episodes of the run so far
+
+
+@dataclass
+class RunResult:
+    config: RunConfig
+    generations: list = field(default_factory=list)   # GenerationStats per generation
+    best: LearningResult | None = None                 # the robot that reached q*
+    best_body: np.ndarray | None = None
+
+    @property
+    def q_star(self) -> float:
+        return self.best.fitness
+
+
+Evaluate = Callable[[list[LearningJob]], list[LearningResult]]
+
+
+def evolve(config: RunConfig, evaluate: Evaluate,
+           report: Callable[[GenerationStats], None] = lambda stats: None) -> RunResult:
+    """Run the whole evolution; `report` is told of every finished generation."""
+    d = config.make_task().parameter_count
+    population = [_newborn(config, i, d) for i in range(config.pop)]
+    run = RunResult(config)
+    episodes = 0
+    teachers: list[Teacher] = []
+    for generation in range(config.gens):
+        jobs = [_job(config, generation, i, member, teachers) for i, member in enumerate(population)]
+        results = _in_order(evaluate(jobs), jobs)
+        episodes += sum(len(r.q) for r in results)
+        fitness = np.array([r.fitness for r in results])
+        stats = GenerationStats(generation, float(fitness.max()), float(np.median(fitness)),
+                                diversity([m.body for m in population]), episodes)
+        run.generations.append(stats)
+        champion = int(np.argmax(fitness))
+        if run.best is None or fitness[champion] > run.best.fitness:
+            run.best, run.best_body = results[champion], population[champion].body
+        report(stats)
+        teachers = [Teacher(r.robot, m.body, r.X, r.q) for m, r in zip(population, results)]
+        if generation + 1 < config.gens:
+            population = [_offspring(config, generation + 1, i, population, fitness)
+                          for i in range(config.pop)]
+    return run
+
+
+def _newborn(config: RunConfig, robot: int, d: int) -> Member:
+    rng = stream(config.seed, 0, robot, "birth")
+    body = random_body(rng)
+    return Member(body, rng.random(d) if config.strategy == "individual" else None)
+
+
+def _offspring(config: RunConfig, generation: int, robot: int, population: list[Member],
+               fitness: np.ndarray) -> Member:
+    """Tournament of `config.tournament` (ties to the lower index), then mutation."""
+    rng = stream(config.seed, generation, robot, "offspring")
+    size = min(config.tournament, len(population))
+    contestants = np.sort(rng.choice(len(population), size=size, replace=False))
+    parent = int(contestants[np.argmax(fitness[contestants])])
+    theta = population[parent].theta
+    if theta is not None:
+        theta = mutate_theta(theta, config.il_sigma, rng)
+    return Member(mutate(population[parent].body, rng), theta, parent)
+
+
+def _job(config: RunConfig, generation: int, robot: int, member: Member,
+         teachers: list[Teacher]) -> LearningJob:
+    initial, chosen = (), ()
+    if config.strategy == "individual":
+        initial = (member.theta,)
+    elif config.strategy in SOCIAL and teachers:
+        chosen, samples = choose(config.strategy, teachers, member.body, member.parent,
+                                 stream(config.seed, generation, robot, "teachers"), config.n0)
+        initial = tuple(samples)
+    return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
+                       tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings())
+
+
+def _in_order(results: list[LearningResult], jobs: list[LearningJob]) -> list[LearningResult]:
+    """The results sorted like the jobs; ValueError if one is missing or extra."""
+    by_robot = {(r.generation, r.robot): r for r in results}
+    expected = [(j.generation, j.robot) for j in jobs]
+    if len(results) != len(jobs) or set(by_robot) != set(expected):
+        raise ValueError(f"evaluate returned results for {sorted(by_robot)}, expected {expected}")
+    return [by_robot[key] for key in expected]

@@ -1,0 +1,60 @@
+"""A learning job: one new body learns its brain by BO (the unit of work of a run).
+
+Jobs and results are plain data, so the same job runs in this process, in a process
+pool, or on a learner node, and gives the same result: its random stream is keyed by
+(run seed, generation, robot), never by where it runs.
+"""
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from vsr_learner.bo import BOSettings, learn
+from vsr_sim.episode import run_episode
+from vsr_sim.seeding import stream
+from vsr_sim.tasks import Task
+
+
+@dataclass(frozen=True)
+class LearningJob:
+    generation: int
+    robot: int
+    body: np.ndarray
+    task: Task
+    initial: tuple = ()              # L_0: parameter vectors evaluated first
+    teachers: tuple = ()             # indices of the robots L_0 came from (previous generation)
+    use_bo: bool = True              # False for the No-BO baseline
+    seed: int = 0                    # the run seed
+    settings: BOSettings = field(default_factory=BOSettings)
+
+
+@dataclass(frozen=True)
+class LearningResult:
+    generation: int
+    robot: int
+    X: np.ndarray                    # (n_final, d) every evaluated sample, in order
+    q: np.ndarray                    # (n_final,) their qualities
+
+    @property
+    def best_index(self) -> int:
+        return int(np.argmax(self.q))
+
+    @property
+    def fitness(self) -> float:
+        """The body's fitness: the q of its best sample."""
+        return float(self.q[self.best_index])
+
+    @property
+    def brain(self) -> np.ndarray:
+        """The learned brain: the best sample."""
+        return self.X[self.best_index]
+
+
+def run_job(job: LearningJob, evaluate: Callable[[np.ndarray], float] | None = None) -> LearningResult:
+    """Learn one body's brain; `evaluate(parameters)` runs an episode, by default here."""
+    if evaluate is None:
+        def evaluate(x):
+            return run_episode(job.body, x, job.task)
+    samples = learn(evaluate, job.task.parameter_count, list(job.initial), job.settings,
+                    stream(job.seed, job.generation, job.robot, "bo"), job.use_bo)
+    return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))

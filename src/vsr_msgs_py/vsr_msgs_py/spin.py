@@ -1,0 +1,31 @@
+"""Run one node from the command line until Ctrl-C, SIGTERM or shutdown.
+
+Every node executable has the same shell: ROS arguments (--ros-args ...) go to rclpy,
+the rest to the node's own argparse parser, so `--help` works without a ROS graph.
+"""
+import argparse
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+
+def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
+        argv: list[str] | None = None) -> int:
+    argv = sys.argv if argv is None else argv
+    options = parser.parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = make_node(options)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,40 @@
+"""vsr-worker: the simulation-worker node, a thin ROS shell over `run_episode`.
+
+It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time. A
+bad request (invalid body, unknown task, wrong-length or non-finite parameters) gets
+success = false and a message naming the problem; the node keeps serving.
+"""
+import argparse
+import math
+
+from rclpy.node import Node
+
+from vsr_msgs.srv import EvaluateEpisode
+from vsr_msgs_py.convert import body_from_msg, parameters_from_msg
+from vsr_msgs_py.spin import run
+from vsr_sim.episode import run_episode
+from vsr_sim.seeding import stream
+from vsr_sim.tasks import make_task
+
+
+class Worker(Node):
+    def __init__(self):
+        super().__init__("worker")
+        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate)
+
+    def on_evaluate(self, request, response):
+        try:
+            task = make_task(request.task, rng=stream(request.episode_seed, "task"))
+            response.q = run_episode(body_from_msg(request.body), parameters_from_msg(request.parameters), task)
+            response.success, response.message = True, ""
+        except ValueError as error:
+            self.get_logger().error(f"rejected episode request: {error}")
+            response.success, response.message, response.q = False, str(error), math.nan
+        return response
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="vsr-worker", description="Simulation worker: evaluates Evolution Gym episodes on request "
+                                       "(service ~/evaluate_episode). ROS arguments follow --ros-args.")
+    return run(parser, lambda options: Worker(), argv)
