@@ -1,7 +1,6 @@
 # The two commands of the README. Both set up what is missing first (tools/setup.sh).
 PYTHON ?= python3
 VENV := .venv
-export PATH := $(CURDIR)/$(VENV)/bin:$(PATH)
 
 .PHONY: setup test test-fast demo clean
 
@@ -16,8 +15,10 @@ test: setup
 test-fast: setup
 	$(VENV)/bin/python -m pytest -m "not slow"
 
+# A small complete evolution (about 3 minutes here); it prints where its results are.
 demo: setup
-	$(VENV)/bin/python tools/demo.py
+	$(VENV)/bin/vsr-evolve --task steps --strategy best-many --pop 6 --gens 3 --evals 10 --n0 4 \
+		--seed 1 --jobs 2 --out runs/demo
 
 clean:
 	rm -rf $(VENV) .cache/logs src/*/build src/*/*.egg-info

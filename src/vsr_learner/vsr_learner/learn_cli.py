@@ -6,8 +6,8 @@ import csv
 from tqdm import tqdm
 
 from vsr_learner.bo import BOSettings, learn
-from vsr_sim.body import parse
 from vsr_sim.episode import Arena
+from vsr_sim.episode_cli import body_argument
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import TASKS, make_task
 
@@ -15,7 +15,7 @@ from vsr_sim.tasks import TASKS, make_task
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="vsr-learn", description=__doc__)
     parser.add_argument("--task", choices=TASKS, default="simple")
-    parser.add_argument("--body", type=parse, required=True,
+    parser.add_argument("--body", type=body_argument, required=True,
                         help="5 rows of 5 voxel types, top row first, e.g. 00000/33333/30003/30003/40004")
     parser.add_argument("--evals", type=int, default=50, help="samples to evaluate (n_final)")
     parser.add_argument("--n0", type=int, default=8, help="random samples before BO starts")

@@ -1,0 +1,56 @@
+"""The console scripts as a user runs them: same command and seed, identical files."""
+import os
+import subprocess
+import sys
+
+import pytest
+
+BIN = os.path.join(sys.prefix, "bin")
+RUN = ["--task", "steps", "--strategy", "best-one", "--pop", "3", "--gens", "2", "--evals", "3",
+       "--n0", "2", "--seed", "1"]
+
+
+def run(*args, ok=True):
+    result = subprocess.run([os.path.join(BIN, args[0]), *args[1:]], capture_output=True, text=True,
+                            timeout=900)
+    if ok:
+        assert result.returncode == 0, result.stderr
+    return result
+
+
+@pytest.mark.slow
+def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
+    outputs = []
+    for name, jobs in (("a", "1"), ("b", "1"), ("c", "2")):
+        result = run("vsr-evolve", *RUN, "--out", str(tmp_path / name), "--jobs", jobs)
+        assert "generation 2/2: best q" in result.stdout and "ETA" in result.stdout
+        outputs.append([(tmp_path / name / f).read_bytes() for f in ("generations.csv", "result.json")])
+    assert outputs[0] == outputs[1] == outputs[2]
+    lines = outputs[0][0].decode().splitlines()
+    assert lines[0] == "generation,best_q,median_q,diversity,episodes" and len(lines) == 3
+    assert lines[2].endswith(",18")
+    assert "host" in (tmp_path / "a" / "run.log").read_text()
+
+
+def test_vsr_evolve_names_bad_options(tmp_path):
+    result = run("vsr-evolve", "--strategy", "best-two", "--out", str(tmp_path), ok=False)
+    assert result.returncode == 2 and "unknown strategy 'best-two'" in result.stderr
+    result = run("vsr-evolve", "--evals", "4", "--out", str(tmp_path), ok=False)
+    assert result.returncode == 2 and "n_0 <= n_final" in result.stderr
+
+
+def test_vsr_episode_prints_q():
+    result = run("vsr-episode", "--task", "steps", "--seed", "3")
+    assert result.stdout.startswith("q: ")
+    assert result.stdout == run("vsr-episode", "--task", "steps", "--seed", "3").stdout
+    bad = run("vsr-episode", "--body", "11111/00000/00000/00000/00000", ok=False)
+    assert bad.returncode == 2 and "no actuator" in bad.stderr
+
+
+def test_vsr_learn_writes_every_sample(tmp_path):
+    out = tmp_path / "samples.csv"
+    result = run("vsr-learn", "--task", "steps", "--body", "00000/33333/30003/30003/40004",
+                 "--evals", "3", "--n0", "2", "--out", str(out))
+    rows = out.read_text().splitlines()
+    assert rows[0] == "sample,q,best_q" and len(rows) == 4
+    assert result.stdout.strip() == f"best q: {rows[-1].split(',')[2]}"

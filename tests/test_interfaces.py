@@ -1,0 +1,124 @@
+"""vsr_msgs across real processes: a Body message, and the worker's EvaluateEpisode service."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from vsr_msgs.msg import Body
+from vsr_msgs.srv import EvaluateEpisode
+from vsr_msgs_py.convert import body_from_msg, body_to_msg, parameters_from_msg
+from vsr_sim import body as vbody
+from vsr_sim.episode import run_episode
+from vsr_sim.seeding import stream
+from vsr_sim.tasks import make_task
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+WALKER = "00000/33333/30003/30003/40004"
+
+PUBLISHER = textwrap.dedent(f"""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from vsr_msgs.msg import Body
+    from vsr_msgs_py.convert import body_to_msg
+    from vsr_sim.body import parse
+    rclpy.init()
+    node = rclpy.create_node("body_publisher")
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_publisher(Body, "test_body", qos).publish(
+        body_to_msg(parse("{WALKER}")))
+    rclpy.spin(node)
+""")
+
+
+@pytest.fixture
+def executor(ros_context):
+    executor = SingleThreadedExecutor(context=ros_context)
+    yield executor
+    executor.shutdown()
+
+
+def start(args):
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def stop(process):
+    os.killpg(process.pid, signal.SIGTERM)
+    return process.wait(timeout=30)
+
+
+def test_body_message_crosses_processes(ros_context, executor):
+    publisher = start([sys.executable, "-c", PUBLISHER])
+    try:
+        node = rclpy.create_node("body_listener", context=ros_context)
+        executor.add_node(node)
+        received = rclpy.task.Future()
+        node.create_subscription(Body, "test_body", received.set_result, LATCHED)
+        executor.spin_until_future_complete(received, timeout_sec=60)
+        assert received.done(), "no Body message from the other process"
+        assert vbody.to_text(body_from_msg(received.result())) == WALKER
+    finally:
+        stop(publisher)
+
+
+def request(body, task, parameters, seed=0):
+    req = EvaluateEpisode.Request()
+    req.body, req.task, req.parameters, req.episode_seed = body, task, parameters, seed
+    return req
+
+
+def call(executor, client, req):
+    future = client.call_async(req)
+    executor.spin_until_future_complete(future, timeout_sec=120)
+    assert future.done(), "the worker did not answer"
+    return future.result()
+
+
+def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, executor):
+    worker = start([os.path.join(sys.prefix, "bin", "vsr-worker"), "--ros-args", "-r", "__node:=test_worker"])
+    try:
+        node = rclpy.create_node("episode_client", context=ros_context)
+        executor.add_node(node)
+        client = node.create_client(EvaluateEpisode, "/test_worker/evaluate_episode")
+        assert client.wait_for_service(timeout_sec=60), "worker service not found"
+        body = vbody.parse(WALKER)
+        x = np.random.default_rng(0).random(301)
+        good = request(body_to_msg(body), "steps", x.tolist())
+        expected = run_episode(body, x, make_task("steps", rng=stream(0, "task")))
+        answer = call(executor, client, good)
+        assert answer.success and answer.message == "" and answer.q == expected
+
+        bad_body = body_to_msg(body)
+        bad_body.voxels[5:10] = 0                          # cuts the body in two
+        for req, problem in [
+            (request(bad_body, "steps", x.tolist()), "not 4-connected"),
+            (request(body_to_msg(body), "swim", x.tolist()), "unknown task"),
+            (request(body_to_msg(body), "steps", x[:300].tolist()), "needs 301 parameters"),
+            (request(body_to_msg(body), "steps", [math.nan] * 301), "NaN"),
+        ]:
+            answer = call(executor, client, req)
+            assert not answer.success and problem in answer.message and math.isnan(answer.q)
+        assert call(executor, client, good).q == expected          # still serving
+    finally:
+        assert stop(worker) == 0, worker.stdout.read()
+
+
+def test_conversions_check_what_a_message_can_hold():
+    msg = Body()
+    msg.voxels[0] = 7
+    with pytest.raises(ValueError, match="symbol 7"):
+        body_from_msg(msg)
+    with pytest.raises(ValueError, match="5 x 5"):
+        body_to_msg(np.zeros((4, 4), int))
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        parameters_from_msg([0.5, math.inf])
+    with pytest.raises(ValueError, match=r"box \[0, 1\]"):
+        parameters_from_msg([0.5, -0.1])

@@ -1,0 +1,117 @@
+"""The evolution loop (SPEC.md, Evolution) with a stand-in for learning, and determinism
+of the real thing: the same seed gives the same run in any order and any process."""
+import multiprocessing
+
+import numpy as np
+import pytest
+
+from vsr_evolution.run import RunConfig, evolve
+from vsr_learner.job import LearningResult, run_job
+from vsr_learner.strategies import Teacher, choose
+from vsr_sim import body as vbody
+from vsr_sim.seeding import stream
+
+
+class FakeLearning:
+    """Unit-test stand-in for BO: evaluates L_0 and random samples on q = sum(x) - voxels."""
+
+    def __init__(self):
+        self.generations = []
+
+    def __call__(self, jobs):
+        self.generations.append(jobs)
+        results = []
+        for job in jobs:
+            rng = np.random.default_rng([job.generation, job.robot])
+            X = list(job.initial) + [rng.random(job.task.parameter_count)
+                                     for _ in range(job.settings.n_final - len(job.initial))]
+            q = [float(np.sum(x)) - np.count_nonzero(job.body) for x in X]
+            results.append(LearningResult(job.generation, job.robot, np.array(X), np.array(q)))
+        return results[::-1]          # any order: the loop sorts them
+
+
+def test_generation_zero_is_random_and_later_generations_inherit():
+    config = RunConfig(task="simple", strategy="best-many", pop=10, gens=3, evals=12, seed=7)
+    learning = FakeLearning()
+    run = evolve(config, learning)
+    first, second = learning.generations[0], learning.generations[1]
+    assert [j.robot for j in first] == list(range(10))
+    assert all(j.initial == () and j.use_bo for j in first)
+    assert all(vbody.problem(j.body) is None and 10 <= np.count_nonzero(j.body) <= 20 for j in first)
+    results = sorted(learning(first), key=lambda r: r.robot)
+    teachers = [Teacher(r.robot, j.body, r.X, r.q) for j, r in zip(first, results)]
+    for job in second:
+        chosen, samples = choose("best-many", teachers, job.body, None, stream(7, 1, job.robot, "teachers"))
+        assert job.teachers == tuple(chosen)
+        assert np.array_equal(np.array(job.initial), np.array(samples))
+    assert [g.episodes for g in run.generations] == [120, 240, 360]
+    assert run.q_star == max(g.best_q for g in run.generations)
+
+
+def test_offspring_are_tournament_winners_mutated():
+    config = RunConfig(task="simple", strategy="parent", pop=12, gens=2, evals=10, seed=3)
+    learning = FakeLearning()
+    evolve(config, learning)
+    parents = {j.robot: j for j in learning.generations[0]}
+    fitness = {r.robot: r.fitness for r in learning(learning.generations[0])}
+    ranked = sorted(fitness, key=lambda i: -fitness[i])
+    for child in learning.generations[1]:
+        parent = child.teachers[0]
+        assert 1 <= np.count_nonzero(child.body != parents[parent].body) <= 3
+        # A winner of 4 distinct contestants is never among the 3 worst.
+        assert parent not in ranked[-3:]
+
+
+def test_individual_learning_starts_from_an_inherited_theta():
+    config = RunConfig(task="steps", strategy="individual", pop=6, gens=2, evals=5, n0=1, seed=1)
+    learning = FakeLearning()
+    evolve(config, learning)
+    first, second = learning.generations
+    for job in first + second:
+        (theta,) = job.initial
+        assert theta.shape == (301,) and theta.min() >= 0 and theta.max() <= 1
+        assert job.teachers == ()
+    thetas = np.array([j.initial[0] for j in first])
+    for job in second:
+        distances = np.abs(thetas - job.initial[0]).mean(axis=1)
+        assert distances.min() < 0.1 < np.median(distances)   # close to one parent's theta only
+
+
+def test_no_bo_turns_bo_off():
+    learning = FakeLearning()
+    evolve(RunConfig(strategy="no-bo", pop=3, gens=2, evals=4, n0=2), learning)
+    assert all(not job.use_bo and job.initial == () for jobs in learning.generations for job in jobs)
+
+
+def test_missing_results_are_an_error():
+    with pytest.raises(ValueError, match="expected"):
+        evolve(RunConfig(pop=3, gens=1, evals=4, n0=2), lambda jobs: FakeLearning()(jobs)[1:])
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"task": "swim"}, "unknown task"),
+    ({"strategy": "best"}, "unknown strategy"),
+    ({"n0": 9, "evals": 8}, "n_0 <= n_final"),
+    ({"pop": 0}, "pop must be a positive integer"),
+    ({"seed": -1}, "seed must be a non-negative integer"),
+])
+def test_bad_config_is_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        RunConfig(**kwargs)
+
+
+SMALL = RunConfig(task="catch", strategy="similar-many", pop=3, gens=2, evals=3, n0=2, seed=11)
+
+
+def outcome(run):
+    return ([(g.best_q, g.median_q, g.diversity, g.episodes) for g in run.generations],
+            run.best.X.tobytes(), run.best.q.tobytes(), run.best_body.tobytes())
+
+
+@pytest.mark.slow
+def test_real_run_is_identical_in_reversed_order_and_in_a_process_pool():
+    reference = outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs]))
+    reversed_order = outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs[::-1]]))
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        pooled = outcome(evolve(SMALL, lambda jobs: pool.map(run_job, jobs)))
+    assert reference == reversed_order == pooled
