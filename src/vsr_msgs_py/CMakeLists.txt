@@ -5,8 +5,8 @@ project(vsr_msgs NONE)
 # or by pip through scikit-build-core (SKBUILD), where the ROS prefix is the Python
 # environment that holds the ROS wheels. There we find it from the installed
 # rosidl_generator_py module, so the build also works in pip's isolated environment.
+find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
 if(SKBUILD)
-  find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module)
   execute_process(
     COMMAND "${Python3_EXECUTABLE}" -c
       "import pathlib, rosidl_generator_py as m; print(pathlib.Path(m.__file__).resolve().parents[4])"
@@ -17,11 +17,9 @@ if(SKBUILD)
   endif()
   list(PREPEND CMAKE_PREFIX_PATH "${ROS_PREFIX}")
   set(ENV{AMENT_PREFIX_PATH} "${ROS_PREFIX}")
-  enable_language(C CXX)
   set(BUILD_TESTING OFF)
-else()
-  enable_language(C CXX)
 endif()
+enable_language(C CXX)
 
 find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
@@ -33,14 +31,21 @@ list(SORT interface_files)
 rosidl_generate_interfaces(${PROJECT_NAME} ${interface_files}
   DEPENDENCIES builtin_interfaces)
 
+# The message wheels of PyPI export the Python include dir of the machine they were
+# built on; where an exported dir does not exist, use this Python's (a no-op elsewhere).
+foreach(dep builtin_interfaces service_msgs type_description_interfaces)
+  if(TARGET ${dep}::${dep}__rosidl_generator_py)
+    get_target_property(dirs ${dep}::${dep}__rosidl_generator_py INTERFACE_INCLUDE_DIRECTORIES)
+    foreach(dir IN LISTS dirs)
+      if(NOT EXISTS "${dir}")
+        set_target_properties(${dep}::${dep}__rosidl_generator_py PROPERTIES
+          INTERFACE_INCLUDE_DIRECTORIES "${Python3_INCLUDE_DIRS}")
+        break()
+      endif()
+    endforeach()
+  endif()
+endforeach()
 if(SKBUILD)
-  # The message wheels export the include dir of the machine they were built on.
-  foreach(dep builtin_interfaces service_msgs type_description_interfaces)
-    if(TARGET ${dep}::${dep}__rosidl_generator_py)
-      set_target_properties(${dep}::${dep}__rosidl_generator_py PROPERTIES
-        INTERFACE_INCLUDE_DIRECTORIES "${Python3_INCLUDE_DIRS}")
-    endif()
-  endforeach()
   # Lets `ros2 run` and ament_index find this prefix when AMENT_PREFIX_PATH is unset.
   install(FILES vsr_ament_prefix.pth DESTINATION "${PYTHON_INSTALL_DIR}")
 endif()
