@@ -115,3 +115,29 @@ def test_real_run_is_identical_in_reversed_order_and_in_a_process_pool():
     with multiprocessing.get_context("spawn").Pool(2) as pool:
         pooled = outcome(evolve(SMALL, lambda jobs: pool.map(run_job, jobs)))
     assert reference == reversed_order == pooled
+
+
+def test_catch_offsets_are_shared_by_a_generation_and_redrawn_for_the_next():
+    learning = FakeLearning()
+    evolve(RunConfig(task="catch", pop=4, gens=6, evals=3, n0=2, seed=5), learning)
+    per_generation = []
+    for jobs in learning.generations:
+        assert len({job.task.catch_offset for job in jobs}) == 1
+        per_generation.append(jobs[0].task.catch_offset)
+    assert len(set(per_generation)) > 1
+
+
+@pytest.mark.slow
+def test_catch_offsets_per_episode_follow_the_episode_index():
+    from vsr_learner.bo import BOSettings
+    from vsr_learner.job import LearningJob
+    from vsr_sim.tasks import make_task
+    body = vbody.parse("00000/33333/30003/30003/40004")
+    x = np.random.default_rng(0).random(321)
+    job = LearningJob(0, 0, body, make_task("catch", rng=np.random.default_rng(1)),
+                      initial=(x, x), seed=9, settings=BOSettings(n_final=2, n_0=2), catch_per_episode=True)
+    first, second = run_job(job).q
+    fixed = run_job(LearningJob(0, 0, body, job.task, initial=(x, x), seed=9, settings=job.settings)).q
+    assert fixed[0] == fixed[1]                 # one world: the same brain scores the same
+    assert first != second                      # a world per episode: the package moved
+    assert list(run_job(job).q) == [first, second]

@@ -31,6 +31,7 @@ HELP = {
     "tournament": "tournament size of parent selection",
     "il_sigma": "mutation sigma of the individual learner's theta",
     "distance_inputs_always": "give every task the 321-parameter brain (distance inputs 0 without a package)",
+    "catch_per_episode": "draw Catch's package offsets for every episode (default: once per generation)",
 }
 
 

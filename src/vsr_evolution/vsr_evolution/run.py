@@ -31,6 +31,7 @@ class RunConfig:
     tournament: int = 4
     il_sigma: float = 0.1        # mutation of the individual learner's theta
     distance_inputs_always: bool = False   # the 321-parameter brain on every task
+    catch_per_episode: bool = False        # Catch offsets per episode instead of per generation
 
     def __post_init__(self):
         check_strategy(self.strategy)
@@ -144,7 +145,8 @@ def _job(config: RunConfig, generation: int, robot: int, member: Member,
                                  stream(config.seed, generation, robot, "teachers"), config.n0)
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
-                       tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings())
+                       tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings(),
+                       config.catch_per_episode)
 
 
 def _in_order(results: list[LearningResult], jobs: list[LearningJob]) -> list[LearningResult]:

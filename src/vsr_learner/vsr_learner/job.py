@@ -4,15 +4,15 @@ Jobs and results are plain data, so the same job runs in this process, in a proc
 pool, or on a learner node, and gives the same result: its random stream is keyed by
 (run seed, generation, robot), never by where it runs.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
 from vsr_learner.bo import BOSettings, learn
-from vsr_sim.episode import run_episode
+from vsr_sim.episode import Arena
 from vsr_sim.seeding import stream
-from vsr_sim.tasks import Task
+from vsr_sim.tasks import Task, catch_offset
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,7 @@ class LearningJob:
     use_bo: bool = True              # False for the No-BO baseline
     seed: int = 0                    # the run seed
     settings: BOSettings = field(default_factory=BOSettings)
+    catch_per_episode: bool = False  # new Catch offsets for every episode, not per generation
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,20 @@ class LearningResult:
 def run_job(job: LearningJob, evaluate: Callable[[np.ndarray], float] | None = None) -> LearningResult:
     """Learn one body's brain; `evaluate(parameters)` runs an episode, by default here."""
     if evaluate is None:
-        def evaluate(x):
-            return run_episode(job.body, x, job.task)
+        evaluate = _local_episodes(job)
     samples = learn(evaluate, job.task.parameter_count, list(job.initial), job.settings,
                     stream(job.seed, job.generation, job.robot, "bo"), job.use_bo)
     return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
+
+
+def _local_episodes(job: LearningJob) -> Callable[[np.ndarray], float]:
+    """Episodes in this process: one simulator reused for all of them, or with Catch
+    offsets per episode, one world per episode (offsets keyed by the episode's index)."""
+    if not (job.catch_per_episode and job.task.name == "catch"):
+        return Arena(job.body, job.task).run
+    index = iter(range(job.settings.n_final))
+
+    def evaluate(x):
+        rng = stream(job.seed, job.generation, job.robot, next(index), "catch")
+        return Arena(job.body, replace(job.task, catch_offset=catch_offset(rng))).run(x)
+    return evaluate

@@ -44,6 +44,8 @@ class Observer:
 
     def __init__(self, body: np.ndarray, n_inputs: int, distance_inputs: bool):
         self.corners, self.n_points = corner_points(body)
+        self._ring = self.corners[:, [0, 1, 3, 2]]
+        self._next = self.corners[:, [1, 3, 2, 0]]
         cells = [tuple(cell) for cell in np.argwhere(body != EMPTY)]
         row_of = {cell: i for i, cell in enumerate(cells)}
         sentinel = len(cells)                       # a row of zeros for empty neighbours
@@ -63,14 +65,11 @@ class Observer:
     def observe(self, pos: np.ndarray, vel: np.ndarray, package: np.ndarray | None,
                 step: int) -> np.ndarray:
         """Rows for all actuators from 2 x n point-mass positions and velocities."""
-        x, y = pos[0][self.corners], pos[1][self.corners]        # (cells, 4): TL, TR, BL, BR
-        # Shoelace over the quadrilateral TL, TR, BR, BL.
-        area = 0.5 * np.abs(x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0] + x[:, 1] * y[:, 3] - x[:, 3] * y[:, 1]
-                            + x[:, 3] * y[:, 2] - x[:, 2] * y[:, 3] + x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2])
+        # Shoelace area over the corners in ring order TL, TR, BR, BL.
+        x, y = pos[0], pos[1]
         cells = self._cells
-        cells[:-1, 0] = area
-        cells[:-1, 1] = vel[0][self.corners].mean(axis=1)
-        cells[:-1, 2] = vel[1][self.corners].mean(axis=1)
+        cells[:-1, 0] = 0.5 * np.abs((x[self._ring] * y[self._next] - x[self._next] * y[self._ring]).sum(axis=1))
+        cells[:-1, 1:] = vel[:, self.corners].sum(axis=2).T * 0.25
         rows = self._rows
         rows[:, :27] = cells[self.neighbours].reshape(len(rows), 27)
         if self.distance_inputs:

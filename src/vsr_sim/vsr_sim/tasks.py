@@ -64,8 +64,13 @@ def make_task(name: str, distance_inputs_always: bool = False,
     if name == "catch":
         if rng is None:
             raise ValueError("the catch task needs a random generator for its package offsets")
-        offset = (int(rng.integers(-6, 5)), int(rng.integers(0, 6)))
+        offset = catch_offset(rng)
     return Task(name, distance_inputs_always or name in ("carry", "catch"), offset)
+
+
+def catch_offset(rng: np.random.Generator) -> tuple[int, int]:
+    """Catch's (ox, oy): ox uniform in -6..4, oy uniform in 0..5."""
+    return int(rng.integers(-6, 5)), int(rng.integers(0, 6))
 
 
 def quality(robot_start: np.ndarray, robot_end: np.ndarray,
