@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from vsr_learner.bo import BOSettings, Posterior, Samples, check_parameters, learn, suggest
+from vsr_learner.bo import BOSettings, Posterior, Samples, learn, suggest
+from vsr_sim.brain import check_parameters
 
 SETTINGS = BOSettings()
 

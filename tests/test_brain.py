@@ -47,8 +47,8 @@ def test_one_mlp_serves_every_actuator():
 
 
 @pytest.mark.parametrize("x,message", [
-    (np.full(300, 0.5), "needs 301 parameters"),
-    (np.full(321, 0.5), "needs 301 parameters"),
+    (np.full(300, 0.5), "length 301"),
+    (np.full(321, 0.5), "length 301"),
     (np.r_[np.full(300, 0.5), np.nan], "NaN or infinite"),
     (np.r_[np.full(300, 0.5), np.inf], "NaN or infinite"),
     (np.r_[np.full(300, 0.5), 1.5], r"box \[0, 1\]"),

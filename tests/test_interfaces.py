@@ -101,7 +101,7 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         for req, problem in [
             (request(bad_body, "steps", x.tolist()), "not 4-connected"),
             (request(body_to_msg(body), "swim", x.tolist()), "unknown task"),
-            (request(body_to_msg(body), "steps", x[:300].tolist()), "needs 301 parameters"),
+            (request(body_to_msg(body), "steps", x[:300].tolist()), "length 301"),
             (request(body_to_msg(body), "steps", [math.nan] * 301), "NaN"),
         ]:
             answer = call(executor, client, req)

@@ -87,5 +87,5 @@ def test_episode_rejects_bad_input_by_name():
     task = make_task("steps")
     with pytest.raises(ValueError, match="no actuator"):
         run_episode(np.ones((5, 5), int), np.full(301, 0.5), task)
-    with pytest.raises(ValueError, match="needs 301 parameters"):
+    with pytest.raises(ValueError, match="length 301"):
         run_episode(WALKER, np.full(321, 0.5), task)

@@ -13,6 +13,8 @@ from scipy.optimize import minimize
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import Matern
 
+from vsr_sim.brain import check_parameters
+
 SQRT5 = np.sqrt(5.0)
 MAX_ALPHA = 1e-4
 
@@ -148,14 +150,3 @@ def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndar
         samples.add(x, evaluate(x))
     return samples
 
-
-def check_parameters(x, d: int) -> np.ndarray:
-    """x as a float vector of length d inside [0, 1]^d; ValueError naming what is wrong."""
-    x = np.asarray(x, dtype=float)
-    if x.shape != (d,):
-        raise ValueError(f"parameter vector must have length {d}, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("parameter vector has NaN or infinite values")
-    if x.min() < 0.0 or x.max() > 1.0:
-        raise ValueError("parameters must lie in the box [0, 1]")
-    return x

@@ -16,18 +16,23 @@ def parameter_count(n_inputs: int) -> int:
     return HIDDEN * (n_inputs + 1) + HIDDEN + 1
 
 
+def check_parameters(x, d: int) -> np.ndarray:
+    """x as a float vector of length d inside [0, 1]^d; ValueError naming what is wrong."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (d,):
+        raise ValueError(f"parameter vector must have length {d}, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("parameter vector has NaN or infinite values")
+    if x.min() < 0.0 or x.max() > 1.0:
+        raise ValueError("parameters must lie in the box [0, 1]")
+    return x
+
+
 class Brain:
     """The MLP of one parameter vector in [0, 1]^d, for n_inputs inputs per actuator."""
 
     def __init__(self, parameters: np.ndarray, n_inputs: int):
-        d = parameter_count(n_inputs)
-        x = np.asarray(parameters, dtype=float)
-        if x.shape != (d,):
-            raise ValueError(f"brain needs {d} parameters for {n_inputs} inputs, got shape {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError("brain parameters hold NaN or infinite values")
-        if x.min() < 0.0 or x.max() > 1.0:
-            raise ValueError("brain parameters must lie in the box [0, 1]")
+        x = check_parameters(parameters, parameter_count(n_inputs))
         n_w = n_inputs * HIDDEN
         self.w_hidden = (2.0 * x[:n_w] - 1.0).reshape(n_inputs, HIDDEN)      # [-1, 1]
         self.b_hidden = 0.2 * x[n_w:n_w + HIDDEN] - 0.1                      # [-0.1, 0.1]
