@@ -13,7 +13,8 @@ import numpy as np
 from vsr_evolution.genotype import diversity, mutate, mutate_theta, random_body
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
-from vsr_learner.strategies import SOCIAL, Teacher, check_strategy, choose
+from vsr_learner.archive import Archive
+from vsr_learner.strategies import SOCIAL, Teacher, check_strategy
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import make_task
 
@@ -96,9 +97,10 @@ def evolve(config: RunConfig, evaluate: Evaluate,
     population = [_newborn(config, i, d) for i in range(config.pop)]
     run = RunResult(config)
     episodes = 0
-    teachers: list[Teacher] = []
+    archive = Archive(config.seed, config.n0)
     for generation in range(config.gens):
-        jobs = [_job(config, generation, i, member, teachers) for i, member in enumerate(population)]
+        archive.open_generation(generation, config.pop)
+        jobs = [_job(config, generation, i, member, archive) for i, member in enumerate(population)]
         results = _in_order(evaluate(jobs), jobs)
         episodes += sum(len(r.q) for r in results)
         fitness = np.array([r.fitness for r in results])
@@ -109,7 +111,9 @@ def evolve(config: RunConfig, evaluate: Evaluate,
         if run.best is None or fitness[champion] > run.best.fitness:
             run.best, run.best_body = results[champion], population[champion].body
         report(stats)
-        teachers = [Teacher(r.robot, m.body, r.X, r.q) for m, r in zip(population, results)]
+        for member, result in zip(population, results):
+            archive.add(generation, Teacher(result.robot, member.body, result.X, result.q))
+        archive.drop_before(generation)
         if generation + 1 < config.gens:
             population = [_offspring(config, generation + 1, i, population, fitness)
                           for i in range(config.pop)]
@@ -136,13 +140,13 @@ def _offspring(config: RunConfig, generation: int, robot: int, population: list[
 
 
 def _job(config: RunConfig, generation: int, robot: int, member: Member,
-         teachers: list[Teacher]) -> LearningJob:
+         archive: Archive) -> LearningJob:
     initial, chosen = (), ()
     if config.strategy == "individual":
         initial = (member.theta,)
-    elif config.strategy in SOCIAL and teachers:
-        chosen, samples = choose(config.strategy, teachers, member.body, member.parent,
-                                 stream(config.seed, generation, robot, "teachers"), config.n0)
+    elif config.strategy in SOCIAL and generation > 0:
+        chosen, samples = archive.initial_samples(config.strategy, generation, robot, member.body,
+                                                  member.parent)
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
                        tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings(),

@@ -1,0 +1,75 @@
+"""The sample archive: storing learned robots by generation and answering teacher requests."""
+import numpy as np
+import pytest
+
+from vsr_learner.archive import Archive
+from vsr_learner.strategies import Teacher, choose
+from vsr_sim import body as vbody
+from vsr_sim.seeding import stream
+
+BODY = vbody.parse("00000/33333/30003/30003/40004")
+
+
+def robot(index, seed=0):
+    rng = np.random.default_rng([seed, index])
+    return Teacher(index, BODY, rng.random((10, 4)), rng.normal(size=10))
+
+
+def filled(size=5):
+    archive = Archive(seed=3)
+    archive.open_generation(0, size)
+    for i in range(size):
+        assert archive.add(0, robot(i))
+    return archive
+
+
+def test_counts_and_completeness():
+    archive = Archive(seed=3)
+    archive.open_generation(0, 3)
+    archive.add(0, robot(2))
+    assert archive.counts() == {0: (1, 3)} and not archive.complete(0)
+    with pytest.raises(ValueError, match="1 of 3 robots"):
+        archive.teachers(0)
+    archive.add(0, robot(0))
+    archive.add(0, robot(1))
+    assert archive.complete(0) and [t.index for t in archive.teachers(0)] == [0, 1, 2]
+
+
+def test_a_robot_is_stored_once():
+    archive = filled()
+    again = robot(1, seed=99)
+    assert not archive.add(0, again)
+    assert archive.teachers(0)[1].q.tolist() == robot(1).q.tolist()
+    assert archive.counts() == {0: (5, 5)}
+
+
+@pytest.mark.parametrize("strategy", ["parent", "best-one", "best-many", "similar-one", "similar-many",
+                                      "random-one", "random-many"])
+def test_answers_like_the_strategy_core(strategy):
+    archive = filled()
+    teachers = [robot(i) for i in range(5)]
+    expected = choose(strategy, teachers, BODY, 2, stream(3, 1, 4, "teachers"), 8)
+    got = archive.initial_samples(strategy, generation=1, robot=4, body=BODY, parent=2)
+    assert got[0] == expected[0]
+    assert np.array_equal(np.array(got[1]), np.array(expected[1]))
+
+
+def test_bad_requests_are_named():
+    archive = filled()
+    with pytest.raises(ValueError, match="generation 7 does not exist"):
+        archive.add(7, robot(0))
+    with pytest.raises(ValueError, match="robot 5 is outside generation 0"):
+        archive.add(0, robot(5))
+    with pytest.raises(ValueError, match="already has 5 robots"):
+        archive.open_generation(0, 6)
+    with pytest.raises(ValueError, match="generation 0 has no teachers"):
+        archive.initial_samples("best-one", 0, 0, BODY, None)
+    with pytest.raises(ValueError, match="generation 1 does not exist"):
+        archive.initial_samples("best-one", 2, 0, BODY, None)
+
+
+def test_drop_before_forgets_old_generations():
+    archive = filled()
+    archive.open_generation(1, 2)
+    archive.drop_before(1)
+    assert archive.counts() == {1: (0, 2)}
