@@ -12,13 +12,15 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from vsr_msgs.msg import Body
+from vsr_msgs.msg import Body, Task
 from vsr_msgs.srv import EvaluateEpisode
-from vsr_msgs_py.convert import body_from_msg, body_to_msg, parameters_from_msg
+from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields,
+                                 result_to_msg, samples_from_msgs, task_fields, task_to_msg)
+from vsr_learner.job import LearningResult
 from vsr_sim import body as vbody
 from vsr_sim.episode import run_episode
 from vsr_sim.seeding import stream
-from vsr_sim.tasks import make_task
+from vsr_sim.tasks import Task as CoreTask, make_task
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WALKER = "00000/33333/30003/30003/40004"
@@ -26,7 +28,7 @@ WALKER = "00000/33333/30003/30003/40004"
 PUBLISHER = textwrap.dedent(f"""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from vsr_msgs.msg import Body
+    from vsr_msgs.msg import Body, Task
     from vsr_msgs_py.convert import body_to_msg
     from vsr_sim.body import parse
     rclpy.init()
@@ -69,9 +71,9 @@ def test_body_message_crosses_processes(ros_context, executor):
         stop(publisher)
 
 
-def request(body, task, parameters, seed=0):
+def request(body, task, parameters):
     req = EvaluateEpisode.Request()
-    req.body, req.task, req.parameters, req.episode_seed = body, task, parameters, seed
+    req.body, req.task, req.parameters = body, task, parameters
     return req
 
 
@@ -90,19 +92,21 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         client = node.create_client(EvaluateEpisode, "/test_worker/evaluate_episode")
         assert client.wait_for_service(timeout_sec=60), "worker service not found"
         body = vbody.parse(WALKER)
-        x = np.random.default_rng(0).random(301)
-        good = request(body_to_msg(body), "steps", x.tolist())
-        expected = run_episode(body, x, make_task("steps", rng=stream(0, "task")))
+        x = np.random.default_rng(0).random(321)
+        catch = make_task("catch", rng=stream(0, "task"))
+        good = request(body_to_msg(body), task_to_msg(catch), x.tolist())
+        expected = run_episode(body, x, catch)
         answer = call(executor, client, good)
         assert answer.success and answer.message == "" and answer.q == expected
 
         bad_body = body_to_msg(body)
         bad_body.voxels[5:10] = 0                          # cuts the body in two
         for req, problem in [
-            (request(bad_body, "steps", x.tolist()), "not 4-connected"),
-            (request(body_to_msg(body), "swim", x.tolist()), "unknown task"),
-            (request(body_to_msg(body), "steps", x[:300].tolist()), "length 301"),
-            (request(body_to_msg(body), "steps", [math.nan] * 301), "NaN"),
+            (request(bad_body, task_to_msg(catch), x.tolist()), "not 4-connected"),
+            (request(body_to_msg(body), Task(name="swim"), x.tolist()), "unknown task"),
+            (request(body_to_msg(body), Task(name="catch", catch_offset_x=9), x.tolist()), "catch offset"),
+            (request(body_to_msg(body), task_to_msg(catch), x[:300].tolist()), "length 321"),
+            (request(body_to_msg(body), task_to_msg(catch), [math.nan] * 321), "NaN"),
         ]:
             answer = call(executor, client, req)
             assert not answer.success and problem in answer.message and math.isnan(answer.q)
@@ -122,3 +126,29 @@ def test_conversions_check_what_a_message_can_hold():
         parameters_from_msg([0.5, math.inf])
     with pytest.raises(ValueError, match=r"box \[0, 1\]"):
         parameters_from_msg([0.5, -0.1])
+
+
+def test_task_and_result_round_trip():
+    task = make_task("catch", rng=np.random.default_rng(3))
+    assert CoreTask(**task_fields(task_to_msg(task))) == task
+    X, q = np.random.default_rng(4).random((5, 321)), np.arange(5.0)
+    result = LearningResult(2, 7, X, q)
+    msg = result_to_msg(result, teachers=[1, 4])
+    assert list(msg.teachers) == [1, 4]
+    back = LearningResult(**result_fields(msg))
+    assert (back.generation, back.robot) == (2, 7)
+    assert np.array_equal(back.X, X) and np.array_equal(back.q, q)
+
+
+def test_bad_samples_are_named():
+    msg = result_to_msg(LearningResult(0, 0, np.full((2, 3), 0.5), np.zeros(2)))
+    msg.samples[1].parameters = [0.5, 0.5]
+    with pytest.raises(ValueError, match="different lengths"):
+        samples_from_msgs(msg.samples)
+    msg.samples[1].parameters = [0.5, 0.5, 0.5]
+    msg.samples[1].q = math.nan
+    with pytest.raises(ValueError, match="q values"):
+        samples_from_msgs(msg.samples)
+    msg.samples = []
+    with pytest.raises(ValueError, match="has no samples"):
+        result_fields(msg)

@@ -25,15 +25,16 @@ find_package(ament_cmake REQUIRED)
 find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
+find_package(action_msgs REQUIRED)
 
 file(GLOB interface_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" msg/*.msg srv/*.srv action/*.action)
 list(SORT interface_files)
 rosidl_generate_interfaces(${PROJECT_NAME} ${interface_files}
-  DEPENDENCIES builtin_interfaces)
+  DEPENDENCIES builtin_interfaces action_msgs)
 
 # The message wheels of PyPI export the Python include dir of the machine they were
 # built on; where an exported dir does not exist, use this Python's (a no-op elsewhere).
-foreach(dep builtin_interfaces service_msgs type_description_interfaces)
+foreach(dep builtin_interfaces service_msgs type_description_interfaces action_msgs unique_identifier_msgs)
   if(TARGET ${dep}::${dep}__rosidl_generator_py)
     get_target_property(dirs ${dep}::${dep}__rosidl_generator_py INTERFACE_INCLUDE_DIRECTORIES)
     foreach(dir IN LISTS dirs)

@@ -5,7 +5,7 @@ The posterior is scikit-learn's GaussianProcessRegressor with a fixed Matern 5/2
 analytic gradient: at d = 321 numerical gradients cost more than the episode they pick.
 """
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Generator
 
 import numpy as np
 from scipy.linalg import cho_solve
@@ -129,24 +129,38 @@ class Samples:
         return self.X[i], self.q[i]
 
 
-def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndarray],
-          settings: BOSettings, rng: np.random.Generator, use_bo: bool = True) -> Samples:
-    """Evaluate the initial samples L_0, then let BO choose the rest up to n_final.
+def learning(d: int, initial: list[np.ndarray], settings: BOSettings, rng: np.random.Generator,
+             use_bo: bool = True) -> Generator[np.ndarray, float, Samples]:
+    """One BO run as a generator: it yields each sample to evaluate, is sent back its q,
+    and returns the Samples. A learner node drives many at once, one per body in flight.
 
-    Without initial samples (generation 0) the first n_0 are uniformly random. With
-    use_bo False (the No-BO baseline) every sample after L_0 is uniformly random.
+    L_0 (`initial`) is evaluated first. Without it (generation 0) the first n_0 samples
+    are uniformly random. With use_bo False (the No-BO baseline) every sample after L_0
+    is uniformly random.
     """
     if len(initial) > settings.n_final:
         raise ValueError(f"{len(initial)} initial samples exceed n_final={settings.n_final}")
+    initial = [check_parameters(x, d) for x in initial]
     samples = Samples()
     for x in initial:
-        samples.add(x, evaluate(check_parameters(x, d)))
+        samples.add(x, (yield x))
     first_random = 0 if initial else settings.n_0
     while len(samples.q) < settings.n_final:
         if not use_bo or len(samples.q) < first_random:
             x = rng.random(d)
         else:
             x = suggest(np.array(samples.X), np.array(samples.q), settings, rng)
-        samples.add(x, evaluate(x))
+        samples.add(x, (yield x))
     return samples
 
+
+def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndarray],
+          settings: BOSettings, rng: np.random.Generator, use_bo: bool = True) -> Samples:
+    """The BO run of `learning`, with `evaluate(x) -> q` run here for every sample."""
+    run = learning(d, initial, settings, rng, use_bo)
+    x = next(run)
+    while True:
+        try:
+            x = run.send(evaluate(x))
+        except StopIteration as done:
+            return done.value

@@ -1,7 +1,13 @@
-"""Message <-> numpy conversions, with the checks a message allows (no core imports)."""
+"""Message <-> numpy conversions, with the checks a message allows.
+
+vsr_msgs_py imports no core package (the core's nodes import it, and package
+dependencies must not form a cycle): core objects go in by their attributes, and come
+out as numpy arrays or as keyword arguments of the core's constructors. Every
+conversion from a message raises ValueError naming the field that is wrong.
+"""
 import numpy as np
 
-from vsr_msgs.msg import Body
+from vsr_msgs.msg import Body, LearningResult, Sample, Task
 
 BODY_SIDE = 5
 
@@ -24,11 +30,56 @@ def body_from_msg(msg: Body) -> np.ndarray:
     return array
 
 
-def parameters_from_msg(values) -> np.ndarray:
+def parameters_from_msg(values, field: str = "parameters") -> np.ndarray:
     """A parameter vector of a message, finite and in the box [0, 1]."""
     x = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(x)):
-        raise ValueError("parameters hold NaN or infinite values")
+        raise ValueError(f"{field} hold NaN or infinite values")
     if x.size and (x.min() < 0.0 or x.max() > 1.0):
-        raise ValueError("parameters must lie in the box [0, 1]")
+        raise ValueError(f"{field} must lie in the box [0, 1]")
     return x
+
+
+def task_to_msg(task) -> Task:
+    """A core Task (name, distance_inputs, catch_offset) as a message."""
+    ox, oy = task.catch_offset
+    return Task(name=task.name, distance_inputs=task.distance_inputs, catch_offset_x=ox, catch_offset_y=oy)
+
+
+def task_fields(msg: Task) -> dict:
+    """Keyword arguments of the core's Task (which checks the name and offsets)."""
+    return {"name": msg.name, "distance_inputs": bool(msg.distance_inputs),
+            "catch_offset": (int(msg.catch_offset_x), int(msg.catch_offset_y))}
+
+
+def samples_to_msgs(X, q) -> list[Sample]:
+    return [Sample(parameters=np.asarray(x, dtype=float), q=float(value)) for x, value in zip(X, q)]
+
+
+def samples_from_msgs(samples: list[Sample]) -> tuple[np.ndarray, np.ndarray]:
+    """(X, q) of Sample messages: all vectors of one length, in the box, q finite."""
+    if not samples:
+        return np.zeros((0, 0)), np.zeros(0)
+    lengths = {len(s.parameters) for s in samples}
+    if len(lengths) != 1:
+        raise ValueError(f"samples have parameter vectors of different lengths {sorted(lengths)}")
+    X = np.array([parameters_from_msg(s.parameters, "sample parameters") for s in samples])
+    q = np.array([s.q for s in samples], dtype=float)
+    if not np.all(np.isfinite(q)):
+        raise ValueError("sample q values hold NaN or infinite values")
+    return X, q
+
+
+def result_to_msg(result, teachers=()) -> LearningResult:
+    """A core LearningResult (generation, robot, X, q) and its teachers as a message."""
+    return LearningResult(generation=result.generation, robot=result.robot, teachers=[int(t) for t in teachers],
+                          samples=samples_to_msgs(result.X, result.q))
+
+
+def result_fields(msg: LearningResult) -> dict:
+    """Keyword arguments of the core's LearningResult; ValueError if it has no samples."""
+    X, q = samples_from_msgs(msg.samples)
+    if not len(q):
+        raise ValueError(f"result of robot {msg.robot} in generation {msg.generation} has no samples")
+    return {"generation": int(msg.generation), "robot": int(msg.robot), "X": X, "q": q}
+

@@ -22,6 +22,14 @@ class Task:
     distance_inputs: bool               # the two package-distance inputs of the brain
     catch_offset: tuple[int, int] = (0, 0)
 
+    def __post_init__(self):
+        if self.name not in TASKS:
+            raise ValueError(f"unknown task {self.name!r}; choose one of {', '.join(TASKS)}")
+        ox, oy = self.catch_offset
+        if not (-6 <= ox <= 4 and 0 <= oy <= 5) or (self.name != "catch" and (ox, oy) != (0, 0)):
+            raise ValueError(f"catch offset {self.catch_offset} is outside x -6..4, y 0..5 "
+                             "(or set for a task other than catch)")
+
     @property
     def has_package(self) -> bool:
         return self.name in ("carry", "catch")
@@ -58,8 +66,6 @@ def make_task(name: str, distance_inputs_always: bool = False,
               rng: np.random.Generator | None = None) -> Task:
     """A task by name. The package-distance inputs are on where there is a package, or
     everywhere (as zeros) with distance_inputs_always; Catch draws its offsets from rng."""
-    if name not in TASKS:
-        raise ValueError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
     offset = (0, 0)
     if name == "catch":
         if rng is None:

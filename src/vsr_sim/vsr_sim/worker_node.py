@@ -10,11 +10,10 @@ import math
 from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
-from vsr_msgs_py.convert import body_from_msg, parameters_from_msg
+from vsr_msgs_py.convert import body_from_msg, parameters_from_msg, task_fields
 from vsr_msgs_py.spin import run
 from vsr_sim.episode import run_episode
-from vsr_sim.seeding import stream
-from vsr_sim.tasks import make_task
+from vsr_sim.tasks import Task
 
 
 class Worker(Node):
@@ -24,7 +23,7 @@ class Worker(Node):
 
     def on_evaluate(self, request, response):
         try:
-            task = make_task(request.task, rng=stream(request.episode_seed, "task"))
+            task = Task(**task_fields(request.task))
             response.q = run_episode(body_from_msg(request.body), parameters_from_msg(request.parameters), task)
             response.success, response.message = True, ""
         except ValueError as error:

@@ -1,0 +1,8 @@
+# A learned body: every sample its BO evaluated, in evaluation order.
+
+uint32 generation
+uint32 robot
+# Indices (in generation - 1) of the teachers L_0 came from; empty without teachers.
+uint32[] teachers
+# All n_final evaluated samples; the best one is the learned brain, its q the fitness.
+vsr_msgs/Sample[] samples

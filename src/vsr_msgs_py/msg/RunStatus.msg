@@ -1,0 +1,18 @@
+# Progress of a run, published by the manager whenever a learning job finishes.
+
+# Generation in progress (0-based) and the run's number of generations.
+uint32 generation
+uint32 generations
+# Learning jobs finished and in all of the run.
+uint32 jobs_done
+uint32 jobs_total
+# Best and median fitness of the last finished generation; NaN before the first.
+float64 best_q
+float64 median_q
+# Best fitness of the run so far (q*); NaN before the first generation finishes.
+float64 q_star
+# Episodes evaluated so far.
+uint64 episodes
+# Seconds since the run started, and the estimate of seconds left.
+float64 elapsed
+float64 eta
