@@ -18,3 +18,12 @@ def ros_context():
     rclpy.init(context=context)
     yield context
     context.try_shutdown()
+
+
+@pytest.fixture
+def executor(ros_context):
+    """A single-threaded executor on the test context."""
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=ros_context)
+    yield executor
+    executor.shutdown()

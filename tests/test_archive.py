@@ -16,7 +16,7 @@ def robot(index, seed=0):
 
 
 def filled(size=5):
-    archive = Archive(seed=3)
+    archive = Archive()
     archive.open_generation(0, size)
     for i in range(size):
         assert archive.add(0, robot(i))
@@ -24,7 +24,7 @@ def filled(size=5):
 
 
 def test_counts_and_completeness():
-    archive = Archive(seed=3)
+    archive = Archive()
     archive.open_generation(0, 3)
     archive.add(0, robot(2))
     assert archive.counts() == {0: (1, 3)} and not archive.complete(0)
@@ -49,7 +49,7 @@ def test_answers_like_the_strategy_core(strategy):
     archive = filled()
     teachers = [robot(i) for i in range(5)]
     expected = choose(strategy, teachers, BODY, 2, stream(3, 1, 4, "teachers"), 8)
-    got = archive.initial_samples(strategy, generation=1, robot=4, body=BODY, parent=2)
+    got = archive.initial_samples(3, strategy, generation=1, robot=4, body=BODY, parent=2, n_0=8)
     assert got[0] == expected[0]
     assert np.array_equal(np.array(got[1]), np.array(expected[1]))
 
@@ -63,9 +63,9 @@ def test_bad_requests_are_named():
     with pytest.raises(ValueError, match="already has 5 robots"):
         archive.open_generation(0, 6)
     with pytest.raises(ValueError, match="generation 0 has no teachers"):
-        archive.initial_samples("best-one", 0, 0, BODY, None)
+        archive.initial_samples(3, "best-one", 0, 0, BODY, None, 8)
     with pytest.raises(ValueError, match="generation 1 does not exist"):
-        archive.initial_samples("best-one", 2, 0, BODY, None)
+        archive.initial_samples(3, "best-one", 2, 0, BODY, None, 8)
 
 
 def test_drop_before_forgets_old_generations():

@@ -1,15 +1,12 @@
 """vsr_msgs across real processes: a Body message, and the worker's EvaluateEpisode service."""
 import math
-import os
-import signal
-import subprocess
 import sys
 import textwrap
 
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import call, executable, start, stop
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from vsr_msgs.msg import Body, Task
@@ -40,23 +37,6 @@ PUBLISHER = textwrap.dedent(f"""
 """)
 
 
-@pytest.fixture
-def executor(ros_context):
-    executor = SingleThreadedExecutor(context=ros_context)
-    yield executor
-    executor.shutdown()
-
-
-def start(args):
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
-
-
-def stop(process):
-    os.killpg(process.pid, signal.SIGTERM)
-    return process.wait(timeout=30)
-
-
 def test_body_message_crosses_processes(ros_context, executor):
     publisher = start([sys.executable, "-c", PUBLISHER])
     try:
@@ -77,15 +57,8 @@ def request(body, task, parameters):
     return req
 
 
-def call(executor, client, req):
-    future = client.call_async(req)
-    executor.spin_until_future_complete(future, timeout_sec=120)
-    assert future.done(), "the worker did not answer"
-    return future.result()
-
-
 def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, executor):
-    worker = start([os.path.join(sys.prefix, "bin", "vsr-worker"), "--ros-args", "-r", "__node:=test_worker"])
+    worker = start([executable("vsr-worker"), "--ros-args", "-r", "__node:=test_worker"])
     try:
         node = rclpy.create_node("episode_client", context=ros_context)
         executor.add_node(node)

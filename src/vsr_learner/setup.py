@@ -5,6 +5,7 @@ package_name = 'vsr_learner'
 # `ros2 run vsr_learner <name>` and the console script `vsr-<name>` run the same entry point;
 # scripts/<name> links to the wrapper that ros2 run finds in lib/vsr_learner/.
 executables = {
+    'archive': 'vsr_learner.archive_node:main',
     'learn': 'vsr_learner.learn_cli:main',
 }
 

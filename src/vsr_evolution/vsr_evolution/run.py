@@ -97,7 +97,7 @@ def evolve(config: RunConfig, evaluate: Evaluate,
     population = [_newborn(config, i, d) for i in range(config.pop)]
     run = RunResult(config)
     episodes = 0
-    archive = Archive(config.seed, config.n0)
+    archive = Archive()
     for generation in range(config.gens):
         archive.open_generation(generation, config.pop)
         jobs = [_job(config, generation, i, member, archive) for i, member in enumerate(population)]
@@ -145,8 +145,8 @@ def _job(config: RunConfig, generation: int, robot: int, member: Member,
     if config.strategy == "individual":
         initial = (member.theta,)
     elif config.strategy in SOCIAL and generation > 0:
-        chosen, samples = archive.initial_samples(config.strategy, generation, robot, member.body,
-                                                  member.parent)
+        chosen, samples = archive.initial_samples(config.seed, config.strategy, generation, robot,
+                                                  member.body, member.parent, config.n0)
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
                        tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings(),

@@ -12,9 +12,7 @@ from vsr_sim.seeding import stream
 
 
 class Archive:
-    def __init__(self, seed: int, n_0: int = 8):
-        self.seed = seed
-        self.n_0 = n_0
+    def __init__(self):
         self._sizes: dict[int, int] = {}                       # generation -> population size
         self._robots: dict[int, dict[int, Teacher]] = {}
 
@@ -61,10 +59,10 @@ class Archive:
             raise ValueError(f"generation {generation} is not complete: {stored} of {size} robots stored")
         return [self._robots[generation][i] for i in range(self._sizes[generation])]
 
-    def initial_samples(self, strategy: str, generation: int, robot: int, body: np.ndarray,
-                        parent: int | None) -> tuple[list[int], list[np.ndarray]]:
-        """(teachers, samples) for robot `robot` of `generation`, from generation - 1."""
+    def initial_samples(self, seed: int, strategy: str, generation: int, robot: int, body: np.ndarray,
+                        parent: int | None, n_0: int) -> tuple[list[int], list[np.ndarray]]:
+        """(teachers, samples) for robot `robot` of `generation` of the run with `seed`."""
         if generation < 1:
             raise ValueError("generation 0 has no teachers")
         return choose(strategy, self.teachers(generation - 1), body, parent,
-                      stream(self.seed, generation, robot, "teachers"), self.n_0)
+                      stream(seed, generation, robot, "teachers"), n_0)

@@ -1,0 +1,92 @@
+"""vsr-archive: the sample-archive node, a thin ROS shell over `Archive`.
+
+It learns each generation's bodies from /vsr/generation and every learned robot from
+/vsr/results (a result may arrive before its generation: it waits), and answers
+/vsr/archive/get_teachers for the seven social strategies exactly as the reference run
+does, and /vsr/archive/status with what it holds. A bad request gets success = false
+and a message; a bad message is logged and dropped; the node keeps serving.
+"""
+import argparse
+
+from rclpy.node import Node
+
+from vsr_learner.archive import Archive
+from vsr_learner.job import LearningResult
+from vsr_learner.strategies import SOCIAL, Teacher
+from vsr_msgs.msg import Generation, LearningResult as ResultMsg
+from vsr_msgs.srv import ArchiveStatus, GetTeachers
+from vsr_msgs_py import topics
+from vsr_msgs_py.convert import body_from_msg, result_fields, samples_to_msgs
+from vsr_msgs_py.spin import run
+from vsr_sim.body import validate
+
+
+class ArchiveNode(Node):
+    def __init__(self):
+        super().__init__("archive")
+        self.archive = Archive()
+        self.bodies: dict[int, list] = {}
+        self.waiting: list[LearningResult] = []          # results of generations not yet announced
+        self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
+        self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
+        self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers)
+        self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status)
+
+    def on_generation(self, msg: Generation) -> None:
+        try:
+            bodies = [validate(body_from_msg(b)) for b in msg.bodies]
+            self.archive.open_generation(msg.generation, len(bodies))
+        except ValueError as error:
+            self.get_logger().error(f"dropped generation {msg.generation}: {error}")
+            return
+        self.bodies.setdefault(msg.generation, bodies)
+        waiting, self.waiting = self.waiting, []
+        for result in waiting:
+            self._store(result)
+
+    def on_result(self, msg: ResultMsg) -> None:
+        try:
+            self._store(LearningResult(**result_fields(msg)))
+        except ValueError as error:
+            self.get_logger().error(f"dropped result of robot {msg.robot} of generation {msg.generation}: {error}")
+
+    def _store(self, result: LearningResult) -> None:
+        bodies = self.bodies.get(result.generation)
+        if bodies is None:
+            self.waiting.append(result)
+            return
+        if not 0 <= result.robot < len(bodies):
+            raise ValueError(f"robot {result.robot} is outside generation {result.generation}")
+        self.archive.add(result.generation, Teacher(result.robot, bodies[result.robot], result.X, result.q))
+
+    def on_get_teachers(self, request, response):
+        try:
+            if request.strategy not in SOCIAL:
+                raise ValueError(f"strategy {request.strategy!r} takes no teachers; "
+                                 f"choose one of {', '.join(SOCIAL)}")
+            parent = request.parent if request.parent >= 0 else None
+            teachers, samples = self.archive.initial_samples(
+                request.seed, request.strategy, request.generation, request.robot,
+                validate(body_from_msg(request.body)), parent, request.n_0)
+            response.success, response.message = True, ""
+            response.teachers = teachers
+            response.samples = samples_to_msgs(samples, [float("nan")] * len(samples))
+        except ValueError as error:
+            self.get_logger().warning(f"get_teachers for robot {request.robot} of generation "
+                                      f"{request.generation} failed: {error}")
+            response.success, response.message = False, str(error)
+        return response
+
+    def on_status(self, request, response):
+        counts = self.archive.counts()
+        response.generation = list(counts)
+        response.stored = [stored for stored, _ in counts.values()]
+        response.size = [size for _, size in counts.values()]
+        return response
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="vsr-archive", description="Sample archive: stores every learned robot's samples by generation "
+                                        "and answers teacher requests (/vsr/archive/get_teachers).")
+    return run(parser, lambda options: ArchiveNode(), argv)

@@ -1,0 +1,23 @@
+"""Names and QoS of the system's topics and services, shared by every node.
+
+Everything a run decides travels on reliable, transient-local topics, so the recorder
+and nodes that join late still get the recent messages: the last two generations, the
+last status, and up to 1000 results (more than a generation of the paper's runs).
+"""
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
+RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
+STATUS = "/vsr/status"                  # vsr_msgs/RunStatus
+GET_TEACHERS = "/vsr/archive/get_teachers"
+ARCHIVE_STATUS = "/vsr/archive/status"
+
+
+def latched(depth: int) -> QoSProfile:
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+GENERATION_QOS = latched(2)
+RESULTS_QOS = latched(1000)
+STATUS_QOS = latched(1)

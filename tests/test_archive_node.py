@@ -1,0 +1,96 @@
+"""The sample-archive node in its own process: it stores what the topics carry and
+answers teacher requests exactly as the core does; bad input never stops it."""
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from ros_helpers import call, executable, start, stop
+
+from vsr_evolution.genotype import random_body
+from vsr_learner.archive import Archive
+from vsr_learner.job import LearningResult
+from vsr_learner.strategies import SOCIAL, Teacher
+from vsr_msgs.msg import Generation, LearningResult as ResultMsg
+from vsr_msgs.srv import ArchiveStatus, GetTeachers
+from vsr_msgs_py import topics
+from vsr_msgs_py.convert import body_to_msg, result_to_msg
+
+SIZE, SEED = 6, 4
+RNG = np.random.default_rng(0)
+BODIES = [random_body(RNG) for _ in range(SIZE)]
+RESULTS = [LearningResult(0, i, RNG.random((10, 5)), RNG.normal(size=10)) for i in range(SIZE)]
+
+
+def teachers_request(strategy, generation=1, robot=2, body=None, parent=3):
+    req = GetTeachers.Request()
+    req.seed, req.generation, req.robot, req.strategy = SEED, generation, robot, strategy
+    req.body, req.parent, req.n_0 = body or body_to_msg(BODIES[0]), parent, 8
+    return req
+
+
+def status(executor, client):
+    answer = call(executor, client, ArchiveStatus.Request())
+    return {g: (s, n) for g, s, n in zip(answer.generation, answer.stored, answer.size)}
+
+
+def wait_for(executor, client, expected, timeout=30):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if status(executor, client) == expected:
+            return
+        executor.spin_once(timeout_sec=0.1)
+    pytest.fail(f"archive holds {status(executor, client)}, expected {expected}")
+
+
+def test_archive_node(ros_context, executor):
+    archive = start([executable("vsr-archive")])
+    try:
+        node = rclpy.create_node("archive_client", context=ros_context)
+        executor.add_node(node)
+        generations = node.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
+        results = node.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS)
+        get_teachers = node.create_client(GetTeachers, topics.GET_TEACHERS)
+        get_status = node.create_client(ArchiveStatus, topics.ARCHIVE_STATUS)
+        assert get_teachers.wait_for_service(timeout_sec=60) and get_status.wait_for_service(timeout_sec=60)
+
+        for result in RESULTS[:2]:                       # results may come before their generation
+            results.publish(result_to_msg(result))
+        bad = result_to_msg(RESULTS[2])
+        bad.samples[0].q = math.nan                      # dropped with a logged error
+        results.publish(bad)
+        generations.publish(Generation(generation=0, bodies=[body_to_msg(b) for b in BODIES],
+                                       parents=[-1] * SIZE))
+        wait_for(executor, get_status, {0: (2, SIZE)})
+        assert not call(executor, get_teachers, teachers_request("best-one")).success   # incomplete
+        for result in RESULTS[2:] + RESULTS[:1]:         # robot 0 twice: stored once
+            results.publish(result_to_msg(result))
+        wait_for(executor, get_status, {0: (SIZE, SIZE)})
+
+        reference = Archive()
+        reference.open_generation(0, SIZE)
+        for body, result in zip(BODIES, RESULTS):
+            reference.add(0, Teacher(result.robot, body, result.X, result.q))
+        for strategy in SOCIAL:
+            answer = call(executor, get_teachers, teachers_request(strategy))
+            assert answer.success, answer.message
+            teachers, samples = reference.initial_samples(SEED, strategy, 1, 2, BODIES[0], 3, 8)
+            assert list(answer.teachers) == teachers
+            assert np.array_equal([s.parameters for s in answer.samples], np.array(samples))
+            assert all(math.isnan(s.q) for s in answer.samples)
+
+        broken = body_to_msg(np.zeros((5, 5), int))
+        for req, problem in [(teachers_request("individual"), "takes no teachers"),
+                             (teachers_request("best-one", generation=5), "generation 4 does not exist"),
+                             (teachers_request("best-one", generation=0), "generation 0 has no teachers"),
+                             (teachers_request("parent", parent=17), "parent 17"),
+                             (teachers_request("similar-one", body=broken), "empty")]:
+            answer = call(executor, get_teachers, req)
+            assert not answer.success and problem in answer.message, answer.message
+        assert call(executor, get_teachers, teachers_request("best-many")).success     # still serving
+    finally:
+        assert stop(archive) == 0
+    log = archive.stdout.read()
+    assert "dropped result of robot 2 of generation 0" in log
+
