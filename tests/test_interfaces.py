@@ -58,7 +58,7 @@ def request(body, task, parameters):
 
 
 def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, executor):
-    worker = start([executable("vsr-worker"), "--ros-args", "-r", "__node:=test_worker"])
+    worker = start([executable("vsr-worker"), "--name", "test_worker"])
     try:
         node = rclpy.create_node("episode_client", context=ros_context)
         executor.add_node(node)

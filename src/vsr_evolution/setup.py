@@ -6,6 +6,8 @@ package_name = 'vsr_evolution'
 # scripts/<name> links to the wrapper that ros2 run finds in lib/vsr_evolution/.
 executables = {
     'evolve': 'vsr_evolution.evolve_cli:main',
+    'launch': 'vsr_evolution.launch_cli:main',
+    'manager': 'vsr_evolution.manager_node:main',
 }
 
 setup(

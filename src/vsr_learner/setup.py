@@ -7,6 +7,7 @@ package_name = 'vsr_learner'
 executables = {
     'archive': 'vsr_learner.archive_node:main',
     'learn': 'vsr_learner.learn_cli:main',
+    'learner': 'vsr_learner.learner_node:main',
 }
 
 setup(

@@ -150,7 +150,7 @@ def _job(config: RunConfig, generation: int, robot: int, member: Member,
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
                        tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings(),
-                       config.catch_per_episode)
+                       config.catch_per_episode, config.strategy, member.parent)
 
 
 def _in_order(results: list[LearningResult], jobs: list[LearningJob]) -> list[LearningResult]:

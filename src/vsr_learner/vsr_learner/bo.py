@@ -157,7 +157,11 @@ def learning(d: int, initial: list[np.ndarray], settings: BOSettings, rng: np.ra
 def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndarray],
           settings: BOSettings, rng: np.random.Generator, use_bo: bool = True) -> Samples:
     """The BO run of `learning`, with `evaluate(x) -> q` run here for every sample."""
-    run = learning(d, initial, settings, rng, use_bo)
+    return drive(learning(d, initial, settings, rng, use_bo), evaluate)
+
+
+def drive(run: Generator[np.ndarray, float, Samples], evaluate: Callable[[np.ndarray], float]) -> Samples:
+    """Run a `learning` generator to its end, evaluating each sample it yields."""
     x = next(run)
     while True:
         try:

@@ -9,7 +9,7 @@ from typing import Callable
 
 import numpy as np
 
-from vsr_learner.bo import BOSettings, learn
+from vsr_learner.bo import BOSettings, drive, learning
 from vsr_sim.episode import Arena
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import Task, catch_offset
@@ -27,6 +27,8 @@ class LearningJob:
     seed: int = 0                    # the run seed
     settings: BOSettings = field(default_factory=BOSettings)
     catch_per_episode: bool = False  # new Catch offsets for every episode, not per generation
+    strategy: str = "individual"     # how L_0 was (or is to be) chosen
+    parent: int | None = None        # index of the parent in the previous generation
 
 
 @dataclass(frozen=True)
@@ -53,21 +55,29 @@ class LearningResult:
 
 def run_job(job: LearningJob, evaluate: Callable[[np.ndarray], float] | None = None) -> LearningResult:
     """Learn one body's brain; `evaluate(parameters)` runs an episode, by default here."""
-    if evaluate is None:
-        evaluate = _local_episodes(job)
-    samples = learn(evaluate, job.task.parameter_count, list(job.initial), job.settings,
-                    stream(job.seed, job.generation, job.robot, "bo"), job.use_bo)
+    samples = drive(job_learning(job), evaluate or _local_episodes(job))
     return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
 
 
-def _local_episodes(job: LearningJob) -> Callable[[np.ndarray], float]:
-    """Episodes in this process: one simulator reused for all of them, or with Catch
-    offsets per episode, one world per episode (offsets keyed by the episode's index)."""
+def job_learning(job: LearningJob, initial: tuple | None = None):
+    """The job's BO run as a `learning` generator, from `initial` (default: job.initial)."""
+    return learning(job.task.parameter_count, list(job.initial if initial is None else initial),
+                    job.settings, stream(job.seed, job.generation, job.robot, "bo"), job.use_bo)
+
+
+def episode_task(job: LearningJob, index: int) -> Task:
+    """The task of the job's episode `index`: the job's, or with Catch offsets per
+    episode, offsets keyed by (seed, generation, robot, index)."""
     if not (job.catch_per_episode and job.task.name == "catch"):
+        return job.task
+    rng = stream(job.seed, job.generation, job.robot, index, "catch")
+    return replace(job.task, catch_offset=catch_offset(rng))
+
+
+def _local_episodes(job: LearningJob) -> Callable[[np.ndarray], float]:
+    """Episodes in this process: one simulator reused for all of them, or a world per
+    episode when Catch draws offsets per episode."""
+    if episode_task(job, 0) is job.task:
         return Arena(job.body, job.task).run
     index = iter(range(job.settings.n_final))
-
-    def evaluate(x):
-        rng = stream(job.seed, job.generation, job.robot, next(index), "catch")
-        return Arena(job.body, replace(job.task, catch_offset=catch_offset(rng))).run(x)
-    return evaluate
+    return lambda x: Arena(job.body, episode_task(job, next(index))).run(x)

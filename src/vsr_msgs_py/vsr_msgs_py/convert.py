@@ -7,7 +7,7 @@ conversion from a message raises ValueError naming the field that is wrong.
 """
 import numpy as np
 
-from vsr_msgs.msg import Body, LearningResult, Sample, Task
+from vsr_msgs.msg import Body, LearningJob as LearningJobMsg, LearningResult, Sample, Task
 
 BODY_SIDE = 5
 
@@ -83,3 +83,25 @@ def result_fields(msg: LearningResult) -> dict:
         raise ValueError(f"result of robot {msg.robot} in generation {msg.generation} has no samples")
     return {"generation": int(msg.generation), "robot": int(msg.robot), "X": X, "q": q}
 
+
+
+def job_to_msg(job) -> LearningJobMsg:
+    """A core LearningJob as a message; social learners fetch their L_0 from the archive,
+    so only individual learning's theta travels with the job."""
+    theta = job.initial[0] if job.strategy == "individual" and job.initial else []
+    return LearningJobMsg(generation=job.generation, robot=job.robot, body=body_to_msg(job.body),
+                          task=task_to_msg(job.task), strategy=job.strategy,
+                          parent=-1 if job.parent is None else job.parent,
+                          theta=np.asarray(theta, dtype=float), seed=job.seed,
+                          n_final=job.settings.n_final, n_0=job.settings.n_0,
+                          catch_per_episode=job.catch_per_episode)
+
+
+def job_fields(msg: LearningJobMsg) -> dict:
+    """Keyword arguments of the core's LearningJob, but for `task` (task_fields) and
+    `settings` (n_final, n_0), which the caller builds with the core's checks."""
+    theta = parameters_from_msg(msg.theta, "theta")
+    return {"generation": int(msg.generation), "robot": int(msg.robot), "body": body_from_msg(msg.body),
+            "initial": (theta,) if len(theta) else (), "use_bo": msg.strategy != "no-bo",
+            "seed": int(msg.seed), "catch_per_episode": bool(msg.catch_per_episode),
+            "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent)}

@@ -15,6 +15,8 @@ from rclpy.utilities import remove_ros_args
 
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
         argv: list[str] | None = None) -> int:
+    """Spin the node until it or the process is stopped; the exit code is the node's
+    `exit_code` attribute if it has one (a node that finishes its work sets it)."""
     argv = sys.argv if argv is None else argv
     options = parser.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
@@ -28,4 +30,4 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return getattr(node, "exit_code", 0)

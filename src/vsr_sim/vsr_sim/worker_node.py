@@ -11,14 +11,15 @@ from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py.convert import body_from_msg, parameters_from_msg, task_fields
+from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_sim.episode import run_episode
 from vsr_sim.tasks import Task
 
 
 class Worker(Node):
-    def __init__(self):
-        super().__init__("worker")
+    def __init__(self, options):
+        super().__init__(options.name or unique_name("worker"))
         self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate)
 
     def on_evaluate(self, request, response):
@@ -36,4 +37,5 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="vsr-worker", description="Simulation worker: evaluates Evolution Gym episodes on request "
                                        "(service ~/evaluate_episode). ROS arguments follow --ros-args.")
-    return run(parser, lambda options: Worker(), argv)
+    parser.add_argument("--name", help="node name (default: worker_ and a random suffix)")
+    return run(parser, Worker, argv)

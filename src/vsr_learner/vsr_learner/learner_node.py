@@ -1,0 +1,179 @@
+"""vsr-learner: the learner node. It learns bodies by BO, several at once, and has
+their episodes evaluated by the simulation workers it finds in the ROS graph.
+
+It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
+time (more are rejected, so the manager offers them elsewhere). Each goal runs the
+core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
+back, the generator gives the next sample. Social learners first fetch L_0 from the
+sample archive. Workers are the servers of vsr_msgs/srv/EvaluateEpisode in the graph;
+a learner sends each worker one episode at a time, so faster workers get more, and an
+episode held by a worker that leaves the graph is sent again to another.
+"""
+import argparse
+from collections import deque
+
+import numpy as np
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.task import Future
+
+from vsr_learner.bo import BOSettings
+from vsr_learner.job import LearningJob, LearningResult, episode_task, job_learning
+from vsr_learner.strategies import SOCIAL, check_strategy
+from vsr_msgs.action import Learn
+from vsr_msgs.srv import EvaluateEpisode, GetTeachers
+from vsr_msgs_py import topics
+from vsr_msgs_py.convert import (body_to_msg, job_fields, parameters_from_msg, result_to_msg,
+                                 task_fields, task_to_msg)
+from vsr_msgs_py.names import unique_name
+from vsr_msgs_py.spin import run
+from vsr_sim.body import validate
+from vsr_sim.tasks import Task
+
+EPISODE_SERVICE = "vsr_msgs/srv/EvaluateEpisode"
+ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
+
+
+def job_from_msg(msg) -> LearningJob:
+    """The core job of a LearningJob message; ValueError naming what is wrong."""
+    fields = job_fields(msg)
+    check_strategy(fields["strategy"])
+    fields["body"] = validate(fields["body"])
+    return LearningJob(task=Task(**task_fields(msg.task)),
+                       settings=BOSettings(n_final=msg.n_final, n_0=msg.n_0), **fields)
+
+
+class Workers:
+    """The simulation workers of the graph, each with at most one episode from us."""
+
+    def __init__(self, node: Node, group):
+        self.node, self.group = node, group
+        self.clients: dict = {}            # service name -> client
+        self.holding: dict = {}            # service name -> (request, future) or None
+        self.queue: deque = deque()
+        node.create_timer(1.0, self.refresh, callback_group=group)
+
+    def evaluate(self, request) -> Future:
+        future = Future()
+        self.queue.append((request, future))
+        self.dispatch()
+        return future
+
+    def refresh(self) -> None:
+        names = {name for name, types in self.node.get_service_names_and_types() if EPISODE_SERVICE in types}
+        for name in names - set(self.clients):
+            self.clients[name] = self.node.create_client(EvaluateEpisode, name, callback_group=self.group)
+            self.holding[name] = None
+        for name in set(self.clients) - names:          # gone: its episode goes to another
+            held = self.holding.pop(name)
+            if held is not None and not held[1].done():
+                self.queue.appendleft(held)
+            self.node.destroy_client(self.clients.pop(name))
+            self.node.get_logger().warning(f"worker {name} left")
+        self.dispatch()
+
+    def dispatch(self) -> None:
+        for name, client in self.clients.items():
+            if not self.queue:
+                return
+            if self.holding[name] is None and client.service_is_ready():
+                item = self.queue.popleft()
+                self.holding[name] = item
+                client.call_async(item[0]).add_done_callback(lambda call, n=name, i=item: self.done(n, i, call))
+
+    def done(self, name: str, item, call) -> None:
+        if self.holding.get(name) is item:
+            self.holding[name] = None
+        request, future = item
+        response = call.result()
+        if not future.done():
+            if response is None:
+                self.queue.appendleft(item)
+            elif not response.success:
+                future.set_exception(ValueError(f"worker {name} rejected an episode: {response.message}"))
+            else:
+                future.set_result(response.q)
+        self.dispatch()
+
+
+class Learner(Node):
+    def __init__(self, options):
+        super().__init__(options.name or unique_name("learner"))
+        self.slots = options.slots
+        self.active = 0
+        group = ReentrantCallbackGroup()
+        self.workers = Workers(self, group)
+        self.archive = self.create_client(GetTeachers, topics.GET_TEACHERS, callback_group=group)
+        ActionServer(self, Learn, "~/learn", execute_callback=self.execute, goal_callback=self.on_goal,
+                     cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
+
+    def on_goal(self, goal) -> GoalResponse:
+        if self.active >= self.slots:
+            return GoalResponse.REJECT
+        self.active += 1
+        return GoalResponse.ACCEPT
+
+    async def execute(self, goal_handle):
+        try:
+            return await self._learn(goal_handle)
+        except ValueError as error:
+            job = goal_handle.request.job
+            self.get_logger().error(f"job of robot {job.robot} of generation {job.generation} failed: {error}")
+            goal_handle.abort()
+            return Learn.Result(message=str(error))
+        finally:
+            self.active -= 1
+
+    async def _learn(self, goal_handle):
+        job = job_from_msg(goal_handle.request.job)
+        teachers, initial = (), job.initial
+        if job.strategy in SOCIAL and job.generation > 0:
+            teachers, initial = await self._teachers(job)
+        run_ = job_learning(job, initial)
+        x, index, best = next(run_), 0, -np.inf
+        while True:
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                return Learn.Result(message="cancelled")
+            request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
+                                              parameters=np.asarray(x, dtype=float))
+            q = await self.workers.evaluate(request)
+            index, best = index + 1, max(best, q)
+            goal_handle.publish_feedback(Learn.Feedback(samples_done=index, best_q=best))
+            try:
+                x = run_.send(q)
+            except StopIteration as done:
+                samples = done.value
+                break
+        goal_handle.succeed()
+        result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
+        return Learn.Result(result=result_to_msg(result, teachers))
+
+    async def _teachers(self, job: LearningJob):
+        request = GetTeachers.Request(seed=job.seed, generation=job.generation, robot=job.robot,
+                                      strategy=job.strategy, body=body_to_msg(job.body),
+                                      parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0)
+        while True:
+            if self.archive.service_is_ready():
+                answer = await self.archive.call_async(request)
+                if answer.success:
+                    return tuple(answer.teachers), tuple(parameters_from_msg(s.parameters) for s in answer.samples)
+                if "not complete" not in answer.message and "does not exist" not in answer.message:
+                    raise ValueError(f"the archive refused: {answer.message}")
+            await self._pause(ARCHIVE_RETRY)
+
+    async def _pause(self, seconds: float) -> None:
+        future = Future()
+        timer = self.create_timer(seconds, lambda: future.done() or future.set_result(None))
+        await future
+        self.destroy_timer(timer)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="vsr-learner", description="Learner: learns bodies' brains by BO (action ~/learn), with "
+                                        "episodes evaluated by the simulation workers of the graph.")
+    parser.add_argument("--slots", type=int, default=4, help="bodies learned at once (default 4)")
+    parser.add_argument("--name", help="node name (default: learner_ and a random suffix)")
+    return run(parser, Learner, argv)
