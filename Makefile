@@ -15,10 +15,12 @@ test: setup
 test-fast: setup
 	$(VENV)/bin/python -m pytest -m "not slow"
 
-# A small complete evolution (about 3 minutes here); it prints where its results are.
+# A small complete evolution on the distributed system (archive, manager, a learner and
+# a worker per core, each in its own process; about 2 minutes here). It prints where its
+# results are.
 demo: setup
-	$(VENV)/bin/vsr-evolve --task steps --strategy best-many --pop 6 --gens 3 --evals 10 --n0 4 \
-		--seed 1 --jobs 2 --out runs/demo
+	$(VENV)/bin/vsr-launch --task steps --strategy best-many --pop 6 --gens 3 --evals 10 --n0 4 \
+		--seed 1 --out runs/demo
 
 clean:
 	rm -rf $(VENV) .cache/logs src/*/build src/*/*.egg-info

@@ -11,6 +11,8 @@
   <exec_depend>vsr_msgs</exec_depend>
   <exec_depend>vsr_sim</exec_depend>
   <exec_depend>vsr_learner</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 

@@ -1,4 +1,6 @@
 """Standard ament_python setup: builds with colcon in a ROS 2 workspace, or with pip."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = 'vsr_evolution'
@@ -17,6 +19,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('lib/' + package_name, [f'scripts/{exe}' for exe in executables]),
     ],
     install_requires=['setuptools'],

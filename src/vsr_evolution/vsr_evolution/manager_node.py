@@ -1,12 +1,12 @@
 """vsr-manager: the population-manager node. It runs the core's evolution loop and
-hands each generation's learning jobs to the learners it finds in the ROS graph.
+hands each generation's learning jobs to the learners it hears on /vsr/heartbeats/learners.
 
 Settings are ROS parameters named like RunConfig's fields (task, strategy, pop, gens,
 evals, n0, seed, ...) plus `out`, the folder of generations.csv, result.json and
 run.log (the same files as vsr-evolve's). Each generation's bodies go out on
 /vsr/generation, each accepted result on /vsr/results (the archive stores them), the
 progress on /vsr/status. A job goes to a learner with a free slot (a full learner
-rejects it); the jobs of a learner that leaves the graph are handed out again, and a
+rejects it); the jobs of a learner that falls silent are handed out again, and a
 result that comes twice counts once. The node exits when the run is done.
 """
 import argparse
@@ -17,7 +17,7 @@ import threading
 import time
 from pathlib import Path
 
-from rclpy.action import ActionClient, get_action_names_and_types
+from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from vsr_evolution.records import write_generations, write_result
@@ -27,10 +27,8 @@ from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, LearningResult as ResultMsg, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields
+from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
-
-LEARN_ACTION = "vsr_msgs/action/Learn"
-
 
 class Manager(Node):
     def __init__(self, options):
@@ -55,6 +53,7 @@ class Manager(Node):
         self.started = time.monotonic()
         self.generation, self.jobs_done, self.episodes = -1, 0, 0
         self.stats, self.q_star = None, math.nan
+        self.heard = Servers(self, topics.LEARNERS)
         self.create_timer(0.2, self.tick)
         threading.Thread(target=self.evolve, daemon=True).start()
 
@@ -94,7 +93,7 @@ class Manager(Node):
 
     # The dispatcher, in the executor.
     def tick(self) -> None:
-        names = {name for name, types in get_action_names_and_types(self) if LEARN_ACTION in types}
+        names = self.heard.alive()
         with self.lock:
             for name in names - set(self.learners):
                 self.learners[name] = ActionClient(self, Learn, name)
@@ -104,7 +103,7 @@ class Manager(Node):
                 lost = self.held.pop(name)
                 self.todo.extend(job for key, job in lost.items() if key not in self.results)
                 self.learners.pop(name).destroy()
-                self.get_logger().warning(f"learner {name} left; {len(lost)} of its jobs go to others")
+                self.get_logger().warning(f"learner {name} fell silent; {len(lost)} of its jobs go to others")
             self.full.clear()
             self.hand_out()
 

@@ -1,13 +1,13 @@
 """vsr-learner: the learner node. It learns bodies by BO, several at once, and has
-their episodes evaluated by the simulation workers it finds in the ROS graph.
+their episodes evaluated by the simulation workers it hears from.
 
 It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
 time (more are rejected, so the manager offers them elsewhere). Each goal runs the
 core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
 back, the generator gives the next sample. Social learners first fetch L_0 from the
-sample archive. Workers are the servers of vsr_msgs/srv/EvaluateEpisode in the graph;
-a learner sends each worker one episode at a time, so faster workers get more, and an
-episode held by a worker that leaves the graph is sent again to another.
+sample archive. Workers are found by their heartbeats; a learner sends each worker one
+episode at a time, so faster workers get more, and an episode held by a worker that
+falls silent is sent again to another.
 """
 import argparse
 from collections import deque
@@ -26,12 +26,12 @@ from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import (body_to_msg, job_fields, parameters_from_msg, result_to_msg,
                                  task_fields, task_to_msg)
+from vsr_msgs_py.heartbeats import Servers, send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_sim.body import validate
 from vsr_sim.tasks import Task
 
-EPISODE_SERVICE = "vsr_msgs/srv/EvaluateEpisode"
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
 
 
@@ -45,10 +45,12 @@ def job_from_msg(msg) -> LearningJob:
 
 
 class Workers:
-    """The simulation workers of the graph, each with at most one episode from us."""
+    """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
+    episode from us."""
 
     def __init__(self, node: Node, group):
         self.node, self.group = node, group
+        self.heard = Servers(node, topics.WORKERS, group)
         self.clients: dict = {}            # service name -> client
         self.holding: dict = {}            # service name -> (request, future) or None
         self.queue: deque = deque()
@@ -61,16 +63,17 @@ class Workers:
         return future
 
     def refresh(self) -> None:
-        names = {name for name, types in self.node.get_service_names_and_types() if EPISODE_SERVICE in types}
+        names = self.heard.alive()
         for name in names - set(self.clients):
             self.clients[name] = self.node.create_client(EvaluateEpisode, name, callback_group=self.group)
             self.holding[name] = None
+            self.node.get_logger().info(f"worker {name} joined")
         for name in set(self.clients) - names:          # gone: its episode goes to another
             held = self.holding.pop(name)
             if held is not None and not held[1].done():
                 self.queue.appendleft(held)
             self.node.destroy_client(self.clients.pop(name))
-            self.node.get_logger().warning(f"worker {name} left")
+            self.node.get_logger().warning(f"worker {name} fell silent; its episode goes to another")
         self.dispatch()
 
     def dispatch(self) -> None:
@@ -107,6 +110,7 @@ class Learner(Node):
         self.archive = self.create_client(GetTeachers, topics.GET_TEACHERS, callback_group=group)
         ActionServer(self, Learn, "~/learn", execute_callback=self.execute, goal_callback=self.on_goal,
                      cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
+        send_heartbeats(self, topics.LEARNERS, self.get_fully_qualified_name() + "/learn", lambda: self.active, group)
 
     def on_goal(self, goal) -> GoalResponse:
         if self.active >= self.slots:
@@ -173,7 +177,7 @@ class Learner(Node):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="vsr-learner", description="Learner: learns bodies' brains by BO (action ~/learn), with "
-                                        "episodes evaluated by the simulation workers of the graph.")
+                                        "episodes evaluated by the simulation workers it hears from.")
     parser.add_argument("--slots", type=int, default=4, help="bodies learned at once (default 4)")
     parser.add_argument("--name", help="node name (default: learner_ and a random suffix)")
     return run(parser, Learner, argv)

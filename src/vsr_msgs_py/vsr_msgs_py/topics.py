@@ -4,13 +4,17 @@ Everything a run decides travels on reliable, transient-local topics, so the rec
 and nodes that join late still get the recent messages: the last two generations, the
 last status, and up to 1000 results (more than a generation of the paper's runs).
 """
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
 RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
 STATUS = "/vsr/status"                  # vsr_msgs/RunStatus
 GET_TEACHERS = "/vsr/archive/get_teachers"
 ARCHIVE_STATUS = "/vsr/archive/status"
+LEARNERS = "/vsr/heartbeats/learners"   # vsr_msgs/Heartbeat of every learner
+WORKERS = "/vsr/heartbeats/workers"     # vsr_msgs/Heartbeat of every simulation worker
+HEARTBEAT_PERIOD = 1.0                  # seconds between heartbeats
+HEARTBEAT_TIMEOUT = 10.0                # silence after which a learner or worker is taken for gone
 
 
 def latched(depth: int) -> QoSProfile:
@@ -21,3 +25,4 @@ def latched(depth: int) -> QoSProfile:
 GENERATION_QOS = latched(2)
 RESULTS_QOS = latched(1000)
 STATUS_QOS = latched(1)
+HEARTBEAT_QOS = qos_profile_sensor_data       # best effort: a lost heartbeat is replaced by the next

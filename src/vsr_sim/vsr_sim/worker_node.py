@@ -1,6 +1,8 @@
 """vsr-worker: the simulation-worker node, a thin ROS shell over `run_episode`.
 
-It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time. A
+It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time,
+and says so on /vsr/heartbeats/workers (between episodes, so an episode must take less
+than the heartbeat timeout, 10 s; the paper's take 1 to 3 s). A
 bad request (invalid body, unknown task, wrong-length or non-finite parameters) gets
 success = false and a message naming the problem; the node keeps serving.
 """
@@ -10,7 +12,9 @@ import math
 from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
+from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_from_msg, parameters_from_msg, task_fields
+from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_sim.episode import run_episode
@@ -21,6 +25,7 @@ class Worker(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("worker"))
         self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate)
+        send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
 
     def on_evaluate(self, request, response):
         try:

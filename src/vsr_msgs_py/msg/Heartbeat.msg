@@ -1,0 +1,9 @@
+# Sent about every second by every learner and simulation worker: it is alive and
+# serving. A learner or worker not heard from for a few seconds is taken for gone (a
+# killed process never says goodbye), and the work it held is handed out again.
+
+# The fully qualified name of what it serves: a learner's ~/learn action, or a
+# worker's ~/evaluate_episode service.
+string server
+# Learning jobs (learner) or episodes (worker) it holds now.
+uint32 load

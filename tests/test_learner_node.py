@@ -1,0 +1,62 @@
+"""The learner node in its own process, with a real worker: a job is learned exactly
+as the core learns it; a bad job is aborted with a message and the node keeps serving."""
+import numpy as np
+import rclpy
+from rclpy.action import ActionClient
+from ros_helpers import executable, start, stop
+
+from vsr_learner.bo import BOSettings
+from vsr_learner.job import LearningJob, run_job
+from vsr_msgs.action import Learn
+from vsr_msgs_py.convert import job_to_msg, result_fields
+from vsr_sim import body as vbody
+from vsr_sim.tasks import make_task
+
+BODY = vbody.parse("00000/33333/30003/30003/40004")
+THETA = np.random.default_rng(1).random(301)
+JOB = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
+                  settings=BOSettings(n_final=3, n_0=1), strategy="individual")
+
+
+def learn(executor, client, msg):
+    sent = client.send_goal_async(Learn.Goal(job=msg))
+    executor.spin_until_future_complete(sent, timeout_sec=60)
+    handle = sent.result()
+    assert handle is not None and handle.accepted
+    result = handle.get_result_async()
+    executor.spin_until_future_complete(result, timeout_sec=300)
+    assert result.done(), "no result"
+    return result.result().result
+
+
+def test_learner_node(ros_context, executor):
+    processes = [start([executable("vsr-worker"), "--name", "learner_test_worker"]),
+                 start([executable("vsr-learner"), "--name", "learner_test"])]
+    try:
+        node = rclpy.create_node("learn_client", context=ros_context)
+        executor.add_node(node)
+        client = ActionClient(node, Learn, "/learner_test/learn")
+        assert client.wait_for_server(timeout_sec=60)
+        bad = []
+        for change, problem in [
+            (lambda m: setattr(m, "strategy", "best-two"), "unknown strategy"),
+            (lambda m: setattr(m.task, "name", "swim"), "unknown task"),
+            (lambda m: m.body.voxels.fill(0), "empty"),
+            (lambda m: setattr(m, "theta", [float("nan")] * 301), "NaN"),
+            (lambda m: setattr(m, "theta", [0.5] * 300), "length 301"),
+            (lambda m: setattr(m, "n_0", 9), "n_0 <= n_final"),
+        ]:
+            msg = job_to_msg(JOB)
+            change(msg)
+            bad.append((msg, problem))
+        for msg, problem in bad:
+            answer = learn(executor, client, msg)
+            assert not answer.result.samples and problem in answer.message, answer.message
+        answer = learn(executor, client, job_to_msg(JOB))          # still serving
+        got = result_fields(answer.result)
+        expected = run_job(JOB)
+        assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)
+        assert np.array_equal(got["X"][0], THETA)
+    finally:
+        for process in processes:
+            assert stop(process) == 0
