@@ -31,7 +31,7 @@ def fake_worker(name: str) -> None:
         response.success, response.q = True, float(sum(request.parameters) / len(request.parameters))
         return response
 
-    node.create_service(EvaluateEpisode, "~/evaluate_episode", evaluate)
+    node.create_service(EvaluateEpisode, "~/evaluate_episode", evaluate, qos_profile=topics.SERVICE_QOS)
     send_heartbeats(node, topics.WORKERS, node.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
     try:
         rclpy.spin(node)

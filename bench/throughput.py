@@ -14,8 +14,9 @@ import sys
 import tempfile
 import time
 
-RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", "8", "--gens", "2", "--evals", "10", "--n0", "1",
-       "--seed", "1"]
+POP, GENS, EVALS = 20, 2, 5
+RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", str(GENS), "--evals", str(EVALS),
+       "--n0", "1", "--seed", "1"]
 
 
 def timed(args: list[str]) -> float:
@@ -29,7 +30,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     options = parser.parse_args()
     bin_dir = os.path.dirname(sys.executable)
-    episodes = 8 * 2 * 10
+    episodes = POP * GENS * EVALS
     with tempfile.TemporaryDirectory() as out:
         system = timed([os.path.join(bin_dir, "vsr-launch"), *RUN, "--out", f"{out}/system",
                         "--learners", "1", "--workers", str(options.workers)])

@@ -25,7 +25,7 @@ def _nodes(context):
             type(field.default)(text)
     parameters["out"] = value("out")
     learners, workers = int(value("learners")), int(value("workers"))
-    slots = max(2, -(-2 * workers // learners))
+    slots = -(-max(parameters["pop"], 2 * workers) // learners)      # as vsr-launch
     manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters])
     # The run is over when the manager exits (done or failed): end the launch and its nodes.
     end_with_manager = RegisterEventHandler(OnProcessExit(

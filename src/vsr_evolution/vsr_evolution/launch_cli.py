@@ -69,7 +69,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count(),
                         help=f"simulation-worker processes (default: the cores, {os.cpu_count()})")
     parser.add_argument("--slots", type=int, default=0,
-                        help="bodies each learner learns at once (default: enough to keep the workers busy)")
+                        help="bodies each learner learns at once (default: its share of a generation, and at "
+                             "least two per worker, so workers stay busy to the end of each generation)")
     options = parser.parse_args(argv)
     try:
         config = config_from(options)
@@ -77,7 +78,7 @@ def main(argv=None) -> int:
         parser.error(str(error))
     if options.learners < 1 or options.workers < 1:
         parser.error("--learners and --workers must be >= 1")
-    slots = options.slots or max(2, -(-2 * options.workers // options.learners))
+    slots = options.slots or -(-max(config.pop, 2 * options.workers) // options.learners)
     options.out.mkdir(parents=True, exist_ok=True)
     log = open(options.out / "nodes.log", "w")
 

@@ -96,7 +96,7 @@ class Manager(Node):
         names = self.heard.alive()
         with self.lock:
             for name in names - set(self.learners):
-                self.learners[name] = ActionClient(self, Learn, name)
+                self.learners[name] = ActionClient(self, Learn, name, **topics.ACTION_QOS)
                 self.held[name] = {}
                 self.get_logger().info(f"learner {name} joined")
             for name in set(self.learners) - names:

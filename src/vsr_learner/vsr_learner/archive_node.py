@@ -29,8 +29,8 @@ class ArchiveNode(Node):
         self.waiting: list[LearningResult] = []          # results of generations not yet announced
         self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
         self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
-        self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers)
-        self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status)
+        self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers, qos_profile=topics.SERVICE_QOS)
+        self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status, qos_profile=topics.SERVICE_QOS)
 
     def on_generation(self, msg: Generation) -> None:
         try:

@@ -65,7 +65,8 @@ class Workers:
     def refresh(self) -> None:
         names = self.heard.alive()
         for name in names - set(self.clients):
-            self.clients[name] = self.node.create_client(EvaluateEpisode, name, callback_group=self.group)
+            self.clients[name] = self.node.create_client(EvaluateEpisode, name, qos_profile=topics.SERVICE_QOS,
+                                                         callback_group=self.group)
             self.holding[name] = None
             self.node.get_logger().info(f"worker {name} joined")
         for name in set(self.clients) - names:          # gone: its episode goes to another
@@ -107,9 +108,10 @@ class Learner(Node):
         self.active = 0
         group = ReentrantCallbackGroup()
         self.workers = Workers(self, group)
-        self.archive = self.create_client(GetTeachers, topics.GET_TEACHERS, callback_group=group)
+        self.archive = self.create_client(GetTeachers, topics.GET_TEACHERS, qos_profile=topics.SERVICE_QOS,
+                                          callback_group=group)
         ActionServer(self, Learn, "~/learn", execute_callback=self.execute, goal_callback=self.on_goal,
-                     cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
+                     cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group, **topics.ACTION_QOS)
         send_heartbeats(self, topics.LEARNERS, self.get_fully_qualified_name() + "/learn", lambda: self.active, group)
 
     def on_goal(self, goal) -> GoalResponse:

@@ -26,3 +26,9 @@ GENERATION_QOS = latched(2)
 RESULTS_QOS = latched(1000)
 STATUS_QOS = latched(1)
 HEARTBEAT_QOS = qos_profile_sensor_data       # best effort: a lost heartbeat is replaced by the next
+# Services and the services inside actions: DDS keeps only 10 requests by default, and a
+# manager that offers 40 jobs at once, or 20 learners asking one worker, would lose some.
+SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+ACTION_QOS = {"goal_service_qos_profile": SERVICE_QOS, "result_service_qos_profile": SERVICE_QOS,
+              "cancel_service_qos_profile": SERVICE_QOS}

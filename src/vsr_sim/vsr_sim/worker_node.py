@@ -24,7 +24,7 @@ from vsr_sim.tasks import Task
 class Worker(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("worker"))
-        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate)
+        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS)
         send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
 
     def on_evaluate(self, request, response):
