@@ -1,21 +1,32 @@
-"""Test-wide set-up: keep ROS traffic of the tests on this machine and apart from others."""
+"""Test-wide set-up: keep ROS traffic of the tests on this machine, and every test on a
+ROS domain of its own, so that no node or latched message of one test reaches another."""
+import itertools
 import os
 import random
 
 import pytest
 
-# Nodes started by tests (in subprocesses too) discover only peers on this host, on a
-# domain of their own, so two test runs on one machine do not see each other.
+# Nodes started by tests (in subprocesses too) discover only peers on this host.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.Random(os.getpid()).randint(1, 100)))
+_DOMAINS = itertools.cycle(range(1, 101))
+for _ in range(random.Random(os.getpid()).randint(0, 99)):
+    next(_DOMAINS)
+
+
+@pytest.fixture(autouse=True)
+def ros_domain(monkeypatch):
+    """A fresh ROS_DOMAIN_ID for the test and the processes it starts."""
+    domain = next(_DOMAINS)
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    return domain
 
 
 @pytest.fixture
-def ros_context():
-    """An initialised rclpy context for the test process, shut down afterwards."""
+def ros_context(ros_domain):
+    """An initialised rclpy context for the test process on the test's domain."""
     import rclpy
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=ros_domain)
     yield context
     context.try_shutdown()
 
