@@ -26,6 +26,11 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # SIGINT or SIGTERM can shut the context down while spin builds its wait set,
+        # which rclpy reports as an RCLError: a stop like any other. Else a real error.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
