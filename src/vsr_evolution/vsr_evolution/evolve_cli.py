@@ -47,21 +47,28 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                                 help=f"{HELP[field.name]} (default {field.default})")
 
 
-def config_from(options: argparse.Namespace) -> RunConfig:
-    return RunConfig(**{f.name: getattr(options, f.name) for f in dataclasses.fields(RunConfig)})
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="vsr-evolve", description=__doc__,
+def run_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """The options every way of running an evolution shares: the RunConfig and --out."""
+    parser = argparse.ArgumentParser(prog=prog, description=description,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_config_arguments(parser)
     parser.add_argument("--out", type=Path, required=True, help="output folder")
-    parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
-    options = parser.parse_args(argv)
+    return parser
+
+
+def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) -> RunConfig:
+    """The RunConfig of parsed options; a bad value ends the program with its message."""
     try:
-        config = config_from(options)
+        return RunConfig(**{f.name: getattr(options, f.name) for f in dataclasses.fields(RunConfig)})
     except ValueError as error:
         parser.error(str(error))
+
+
+def main(argv=None) -> int:
+    parser = run_parser("vsr-evolve", __doc__)
+    parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
+    options = parser.parse_args(argv)
+    config = config_from(parser, options)
     if options.jobs < 1:
         parser.error("--jobs must be >= 1")
     options.out.mkdir(parents=True, exist_ok=True)

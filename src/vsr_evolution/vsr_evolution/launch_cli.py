@@ -4,7 +4,6 @@ progress line from /vsr/status and, at the end of the run or on Ctrl-C, stops ev
 process it started. More learners and workers can join from other hosts on the same
 ROS_DOMAIN_ID (`ros2 run vsr_learner learner`, `ros2 run vsr_sim worker`).
 """
-import argparse
 import dataclasses
 import os
 import signal
@@ -17,7 +16,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from vsr_evolution.evolve_cli import add_config_arguments, config_from
+from vsr_evolution.evolve_cli import config_from, run_parser
 from vsr_evolution.run import RunConfig
 from vsr_msgs.msg import RunStatus
 from vsr_msgs_py import topics
@@ -61,10 +60,7 @@ def stop(processes: list[subprocess.Popen]) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="vsr-launch", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_config_arguments(parser)
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser = run_parser("vsr-launch", __doc__)
     parser.add_argument("--learners", type=int, default=1, help="learner processes (default 1)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(),
                         help=f"simulation-worker processes (default: the cores, {os.cpu_count()})")
@@ -72,10 +68,7 @@ def main(argv=None) -> int:
                         help="bodies each learner learns at once (default: its share of a generation, and at "
                              "least two per worker, so workers stay busy to the end of each generation)")
     options = parser.parse_args(argv)
-    try:
-        config = config_from(options)
-    except ValueError as error:
-        parser.error(str(error))
+    config = config_from(parser, options)
     if options.learners < 1 or options.workers < 1:
         parser.error("--learners and --workers must be >= 1")
     slots = options.slots or -(-max(config.pop, 2 * options.workers) // options.learners)
