@@ -15,12 +15,15 @@ test: setup
 test-fast: setup
 	$(VENV)/bin/python -m pytest -m "not slow"
 
-# A small complete evolution on the distributed system (archive, manager, a learner and
-# a worker per core, each in its own process; about 2 minutes here). It prints where its
-# results are.
+# A small complete evolution on the distributed system (recorder, archive, manager, a
+# learner and a worker per core, each in its own process; about 2 minutes here), then its
+# best robot re-simulated from the bag and drawn into runs/demo/best.gif. It prints where
+# its results are; runs/demo is made anew.
 demo: setup
+	rm -rf runs/demo
 	$(VENV)/bin/vsr-launch --task steps --strategy best-many --pop 6 --gens 3 --evals 10 --n0 4 \
 		--seed 1 --out runs/demo
+	$(VENV)/bin/vsr-replay robot runs/demo/bag --best --render runs/demo/best.gif
 
 clean:
 	rm -rf $(VENV) .cache/logs src/*/build src/*/*.egg-info

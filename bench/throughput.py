@@ -1,10 +1,11 @@
 """Episode throughput of the distributed system against a process pool, back to back.
 
-The same run (No-BO, so nearly all the time is episodes) twice, both in this process
-tree: `vsr-launch` with W workers and one learner, then `vsr-evolve --jobs W` (a
-multiprocessing.Pool of W processes). Both write identical files; each is timed from
-start to exit, node start-up included. Prints `system_over_pool: X` last (episodes per
-second of the system over those of the pool).
+The same run (No-BO, so nearly all the time is episodes), in this process tree, by
+`vsr-launch` with W workers and one learner and by `vsr-evolve --jobs W` (a
+multiprocessing.Pool of W processes), in the order system, pool, pool, system, so a
+drift of the machine's speed falls on both alike. All four write identical files; each
+is timed from start to exit, node start-up included. Prints `system_over_pool: X` last
+(episodes per second of the system over those of the pool, over both runs of each).
 """
 import argparse
 import filecmp
@@ -31,15 +32,20 @@ def main() -> None:
     options = parser.parse_args()
     bin_dir = os.path.dirname(sys.executable)
     episodes = POP * GENS * EVALS
+    commands = {"system": [os.path.join(bin_dir, "vsr-launch"), *RUN, "--learners", "1",
+                           "--workers", str(options.workers)],
+                "pool": [os.path.join(bin_dir, "vsr-evolve"), *RUN, "--jobs", str(options.workers)]}
+    times = {"system": [], "pool": []}
     with tempfile.TemporaryDirectory() as out:
-        system = timed([os.path.join(bin_dir, "vsr-launch"), *RUN, "--out", f"{out}/system",
-                        "--learners", "1", "--workers", str(options.workers)])
-        pool = timed([os.path.join(bin_dir, "vsr-evolve"), *RUN, "--out", f"{out}/pool",
-                      "--jobs", str(options.workers)])
-        same = all(filecmp.cmp(f"{out}/system/{f}", f"{out}/pool/{f}", shallow=False)
-                   for f in ("generations.csv", "result.json"))
-    print(f"{episodes} episodes, W = {options.workers}: system {system:.1f} s ({episodes / system:.2f}/s), "
-          f"pool {pool:.1f} s ({episodes / pool:.2f}/s); identical files: {same}")
+        for i, name in enumerate(("system", "pool", "pool", "system")):
+            times[name].append(timed(commands[name] + ["--out", f"{out}/{i}"]))
+            print(f"{name}: {times[name][-1]:.1f} s", flush=True)
+        same = all(filecmp.cmp(f"{out}/0/{f}", f"{out}/{i}/{f}", shallow=False)
+                   for f in ("generations.csv", "result.json") for i in (1, 2, 3))
+    system, pool = sum(times["system"]), sum(times["pool"])
+    print(f"{2 * episodes} episodes each, W = {options.workers}: system {system:.1f} s "
+          f"({2 * episodes / system:.2f}/s), pool {pool:.1f} s ({2 * episodes / pool:.2f}/s); "
+          f"identical files: {same}")
     print(f"system_over_pool: {pool / system:.3f}")
 
 

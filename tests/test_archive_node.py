@@ -17,14 +17,14 @@ from vsr_msgs.srv import ArchiveStatus, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_to_msg, result_to_msg
 
-SIZE, SEED = 6, 4
+SIZE, SEED, RUN = 6, 4, "run-a"
 RNG = np.random.default_rng(0)
 BODIES = [random_body(RNG) for _ in range(SIZE)]
 RESULTS = [LearningResult(0, i, RNG.random((10, 5)), RNG.normal(size=10)) for i in range(SIZE)]
 
 
-def teachers_request(strategy, generation=1, robot=2, body=None, parent=3):
-    req = GetTeachers.Request()
+def teachers_request(strategy, generation=1, robot=2, body=None, parent=3, run=RUN):
+    req = GetTeachers.Request(run=run)
     req.seed, req.generation, req.robot, req.strategy = SEED, generation, robot, strategy
     req.body, req.parent, req.n_0 = body or body_to_msg(BODIES[0]), parent, 8
     return req
@@ -32,7 +32,7 @@ def teachers_request(strategy, generation=1, robot=2, body=None, parent=3):
 
 def status(executor, client):
     answer = call(executor, client, ArchiveStatus.Request())
-    return {g: (s, n) for g, s, n in zip(answer.generation, answer.stored, answer.size)}
+    return {(r, g): (s, n) for r, g, s, n in zip(answer.run, answer.generation, answer.stored, answer.size)}
 
 
 def wait_for(executor, client, expected, timeout=30):
@@ -56,17 +56,22 @@ def test_archive_node(ros_context, executor):
         assert get_teachers.wait_for_service(timeout_sec=60) and get_status.wait_for_service(timeout_sec=60)
 
         for result in RESULTS[:2]:                       # results may come before their generation
-            results.publish(result_to_msg(result))
-        bad = result_to_msg(RESULTS[2])
+            results.publish(result_to_msg(result, RUN))
+        bad = result_to_msg(RESULTS[2], RUN)
         bad.samples[0].q = math.nan                      # dropped with a logged error
         results.publish(bad)
-        generations.publish(Generation(generation=0, bodies=[body_to_msg(b) for b in BODIES],
+        generations.publish(Generation(run=RUN, generation=0, bodies=[body_to_msg(b) for b in BODIES],
                                        parents=[-1] * SIZE))
-        wait_for(executor, get_status, {0: (2, SIZE)})
+        wait_for(executor, get_status, {(RUN, 0): (2, SIZE)})
         assert not call(executor, get_teachers, teachers_request("best-one")).success   # incomplete
         for result in RESULTS[2:] + RESULTS[:1]:         # robot 0 twice: stored once
-            results.publish(result_to_msg(result))
-        wait_for(executor, get_status, {0: (SIZE, SIZE)})
+            results.publish(result_to_msg(result, RUN))
+        # Another run on the same domain: generation 0 of other bodies and results.
+        generations.publish(Generation(run="run-b", generation=0, bodies=[body_to_msg(b) for b in BODIES[::-1]],
+                                       parents=[-1] * SIZE))
+        for result in RESULTS:
+            results.publish(result_to_msg(LearningResult(0, result.robot, 1 - result.X, -result.q), "run-b"))
+        wait_for(executor, get_status, {(RUN, 0): (SIZE, SIZE), ("run-b", 0): (SIZE, SIZE)})
 
         reference = Archive()
         reference.open_generation(0, SIZE)
@@ -84,11 +89,18 @@ def test_archive_node(ros_context, executor):
         for req, problem in [(teachers_request("individual"), "takes no teachers"),
                              (teachers_request("best-one", generation=5), "generation 4 does not exist"),
                              (teachers_request("best-one", generation=0), "generation 0 has no teachers"),
+                             (teachers_request("best-one", run="run-c"), "nothing is known of run 'run-c'"),
                              (teachers_request("parent", parent=17), "parent 17"),
                              (teachers_request("similar-one", body=broken), "empty")]:
             answer = call(executor, get_teachers, req)
             assert not answer.success and problem in answer.message, answer.message
         assert call(executor, get_teachers, teachers_request("best-many")).success     # still serving
+
+        # Only the generations new robots can inherit from are kept: the newest two.
+        for generation in (1, 2):
+            generations.publish(Generation(run=RUN, generation=generation, bodies=[body_to_msg(b) for b in BODIES],
+                                           parents=[0] * SIZE))
+        wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE), ("run-b", 0): (SIZE, SIZE)})
     finally:
         assert stop(archive) == 0
     log = archive.stdout.read()

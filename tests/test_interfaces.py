@@ -11,8 +11,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from vsr_msgs.msg import Body, Task
 from vsr_msgs.srv import EvaluateEpisode
-from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields,
+from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields, run_fields, run_to_msg,
                                  result_to_msg, samples_from_msgs, task_fields, task_to_msg)
+from vsr_evolution.run import RunConfig
 from vsr_learner.job import LearningResult
 from vsr_sim import body as vbody
 from vsr_sim.episode import run_episode
@@ -106,15 +107,22 @@ def test_task_and_result_round_trip():
     assert CoreTask(**task_fields(task_to_msg(task))) == task
     X, q = np.random.default_rng(4).random((5, 321)), np.arange(5.0)
     result = LearningResult(2, 7, X, q)
-    msg = result_to_msg(result, teachers=[1, 4])
-    assert list(msg.teachers) == [1, 4]
+    msg = result_to_msg(result, "run-a", teachers=[1, 4])
+    assert list(msg.teachers) == [1, 4] and msg.run == "run-a"
     back = LearningResult(**result_fields(msg))
     assert (back.generation, back.robot) == (2, 7)
     assert np.array_equal(back.X, X) and np.array_equal(back.q, q)
 
 
+def test_run_round_trip():
+    config = RunConfig(task="catch", strategy="random-many", pop=7, gens=3, evals=9, n0=3, seed=2**40,
+                       il_sigma=0.25, distance_inputs_always=True, catch_per_episode=True)
+    msg = run_to_msg("run-a", config)
+    assert msg.run == "run-a" and RunConfig(**run_fields(msg)) == config
+
+
 def test_bad_samples_are_named():
-    msg = result_to_msg(LearningResult(0, 0, np.full((2, 3), 0.5), np.zeros(2)))
+    msg = result_to_msg(LearningResult(0, 0, np.full((2, 3), 0.5), np.zeros(2)), "run-a")
     msg.samples[1].parameters = [0.5, 0.5]
     with pytest.raises(ValueError, match="different lengths"):
         samples_from_msgs(msg.samples)

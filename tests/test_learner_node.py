@@ -46,13 +46,14 @@ def test_learner_node(ros_context, executor):
             (lambda m: setattr(m, "theta", [0.5] * 300), "length 301"),
             (lambda m: setattr(m, "n_0", 9), "n_0 <= n_final"),
         ]:
-            msg = job_to_msg(JOB)
+            msg = job_to_msg(JOB, "learner-test")
             change(msg)
             bad.append((msg, problem))
         for msg, problem in bad:
             answer = learn(executor, client, msg)
             assert not answer.result.samples and problem in answer.message, answer.message
-        answer = learn(executor, client, job_to_msg(JOB))          # still serving
+        answer = learn(executor, client, job_to_msg(JOB, "learner-test"))          # still serving
+        assert answer.result.run == "learner-test"
         got = result_fields(answer.result)
         expected = run_job(JOB)
         assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)

@@ -46,7 +46,7 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
     nodes = [start([executable("vsr-archive")])]
     workers = [start([executable("vsr-worker"), "--name", f"kill_worker_{i}"]) for i in range(2)]
     learners = [start([executable("vsr-learner"), "--name", f"kill_learner_{i}", "--slots", "2"]) for i in range(2)]
-    manager = start(manager_arguments(CONFIG, tmp_path))
+    manager = start(manager_arguments(CONFIG, tmp_path, "kill-test"))
     try:
         deadline = time.monotonic() + 300
         while not done or done[-1] < 1:

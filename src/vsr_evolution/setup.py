@@ -10,6 +10,10 @@ executables = {
     'evolve': 'vsr_evolution.evolve_cli:main',
     'launch': 'vsr_evolution.launch_cli:main',
     'manager': 'vsr_evolution.manager_node:main',
+    'recorder': 'vsr_evolution.recorder_node:main',
+    'bag': 'vsr_evolution.bag_cli:main',
+    'replay': 'vsr_evolution.replay_cli:main',
+    'analyze': 'vsr_evolution.analyze_cli:main',
 }
 
 setup(

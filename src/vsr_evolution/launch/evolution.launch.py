@@ -1,7 +1,8 @@
 """ros2 launch vsr_evolution evolution.launch.py [task:=carry] [learners:=2] [workers:=4] ...
 
-The same system as vsr-launch: the sample archive, the manager with the run's settings
-as parameters, and the given numbers of learners and simulation workers.
+The same system as vsr-launch: the recorder (into out/bag), the sample archive, the
+manager with the run's settings as parameters, and the given numbers of learners and
+simulation workers.
 """
 import dataclasses
 import os
@@ -30,7 +31,9 @@ def _nodes(context):
     # The run is over when the manager exits (done or failed): end the launch and its nodes.
     end_with_manager = RegisterEventHandler(OnProcessExit(
         target_action=manager, on_exit=[EmitEvent(event=Shutdown(reason="the manager exited"))]))
-    return ([Node(package="vsr_learner", executable="archive", name="archive"), manager, end_with_manager]
+    recorder = Node(package="vsr_evolution", executable="recorder", name="recorder",
+                    arguments=["--out", os.path.join(parameters["out"], "bag")])
+    return ([recorder, Node(package="vsr_learner", executable="archive", name="archive"), manager, end_with_manager]
             + [Node(package="vsr_learner", executable="learner", name=f"learner_{i}",
                     arguments=["--name", f"learner_{i}", "--slots", str(slots)]) for i in range(learners)]
             + [Node(package="vsr_sim", executable="worker", name=f"worker_{i}",

@@ -12,6 +12,7 @@ import time
 from datetime import timedelta
 from pathlib import Path
 
+import yaml
 from tqdm import tqdm
 
 from vsr_evolution.records import write_generations, write_result
@@ -48,12 +49,54 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    """The options every way of running an evolution shares: the RunConfig and --out."""
+    """The options every way of running an evolution shares: the RunConfig, --out and
+    --params-file (read by `parse_run_args`)."""
     parser = argparse.ArgumentParser(prog=prog, description=description,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_config_arguments(parser)
-    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--out", type=Path, help="output folder (required, here or in the params file)")
+    parser.add_argument("--params-file", type=Path,
+                        help="a ROS 2 parameters file of the manager (manager: ros__parameters: {task: carry, "
+                             "pop: 20, out: runs/x, ...}); options on the command line win over it")
     return parser
+
+
+def params_file_arguments(parser: argparse.ArgumentParser, path: Path) -> list[str]:
+    """The command-line options a manager parameters file stands for."""
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        parser.error(f"cannot read the params file {path}: {error}")
+    nodes = [value for key, value in (document or {}).items() if key in ("manager", "/manager", "/**")] \
+        if isinstance(document, dict) else []
+    if len(nodes) != 1 or not isinstance(nodes[0], dict) or not isinstance(nodes[0].get("ros__parameters"), dict):
+        parser.error(f"{path} is not a parameters file of the manager: expected 'manager: ros__parameters: "
+                     f"{{...}}' (or '/**:')")
+    options = {action.dest: action for action in parser._actions if action.option_strings}
+    args = []
+    for name, value in nodes[0]["ros__parameters"].items():
+        action = options.get(name)
+        if action is None or name in ("params_file", "help"):
+            parser.error(f"{path}: unknown parameter {name!r}; known are "
+                         f"{', '.join(f.name for f in dataclasses.fields(RunConfig))}, out")
+        if isinstance(action, argparse._StoreTrueAction):
+            if not isinstance(value, bool):
+                parser.error(f"{path}: {name} must be true or false, got {value!r}")
+            args += [action.option_strings[0]] if value else []
+        else:
+            args += [action.option_strings[0], str(value)]
+    return args
+
+
+def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse.Namespace, RunConfig]:
+    """Options and RunConfig of a command line, the params file's settings first."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    options = parser.parse_args(argv)
+    if options.params_file:
+        options = parser.parse_args(params_file_arguments(parser, options.params_file) + argv)
+    if options.out is None:
+        parser.error("--out is required (on the command line or as 'out' in the params file)")
+    return options, config_from(parser, options)
 
 
 def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) -> RunConfig:
@@ -67,8 +110,7 @@ def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) ->
 def main(argv=None) -> int:
     parser = run_parser("vsr-evolve", __doc__)
     parser.add_argument("--jobs", type=int, default=1, help="local worker processes (default 1)")
-    options = parser.parse_args(argv)
-    config = config_from(parser, options)
+    options, config = parse_run_args(parser, argv)
     if options.jobs < 1:
         parser.error("--jobs must be >= 1")
     options.out.mkdir(parents=True, exist_ok=True)

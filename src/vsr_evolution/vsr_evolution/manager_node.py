@@ -3,11 +3,16 @@ hands each generation's learning jobs to the learners it hears on /vsr/heartbeat
 
 Settings are ROS parameters named like RunConfig's fields (task, strategy, pop, gens,
 evals, n0, seed, ...) plus `out`, the folder of generations.csv, result.json and
-run.log (the same files as vsr-evolve's). Each generation's bodies go out on
-/vsr/generation, each accepted result on /vsr/results (the archive stores them), the
-progress on /vsr/status. A job goes to a learner with a free slot (a full learner
-rejects it); the jobs of a learner that falls silent are handed out again, and a
-result that comes twice counts once. The node exits when the run is done.
+run.log (the same files as vsr-evolve's), `run_id` (default: a new random UUID), and
+`resume`: the bag of a run that was stopped, whose settings, run id and learned robots
+it takes and goes on from (the files at the end are those of an uninterrupted run).
+The run and its settings go out on /vsr/run, each generation's bodies on
+/vsr/generation, each accepted result on /vsr/results (the archive stores them), each
+finished generation's figures on /vsr/generation_stats, the progress on /vsr/status;
+all carry the run id, so runs that share a ROS domain do not mix. A job goes to a
+learner with a free slot (a full learner rejects it); the jobs of a learner that falls
+silent are handed out again, and a result that comes twice counts once. The node exits
+when the run is done, once every subscriber (the recorder) has its last messages.
 """
 import argparse
 import dataclasses
@@ -15,29 +20,79 @@ import math
 import platform
 import threading
 import time
+import uuid
 from pathlib import Path
 
+import numpy as np
 from rclpy.action import ActionClient
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from vsr_evolution.records import write_generations, write_result
 from vsr_evolution.run import RunConfig, evolve
+from vsr_evolution.runlog import RunLog, read_run
 from vsr_learner.job import LearningResult
 from vsr_msgs.action import Learn
-from vsr_msgs.msg import Generation, LearningResult as ResultMsg, RunStatus
+from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunStatus
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields
+from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 
+# The manager's parameters besides RunConfig's fields, with their defaults.
+EXTRA = {"out": "runs/manager", "run_id": "", "resume": ""}
+ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
+ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
+
+
+def settings(given: dict) -> dict:
+    """Every manager parameter from the ones `given` (name -> value), defaults for the
+    rest; ValueError naming an unknown parameter, a value of the wrong type, or a
+    setting RunConfig refuses. An int is taken where a float is due (il_sigma:=0)."""
+    defaults = {f.name: f.default for f in dataclasses.fields(RunConfig)} | EXTRA
+    unknown = sorted(set(given) - set(defaults) - ROS_OWN)
+    if unknown:
+        raise ValueError(f"unknown parameter {', '.join(unknown)}; the manager's are {', '.join(defaults)}")
+    values = {}
+    for name, default in defaults.items():
+        value = given.get(name, default)
+        if isinstance(default, float) and type(value) is int:
+            value = float(value)
+        if type(value) is not type(default):
+            raise ValueError(f"parameter {name} must be of type {type(default).__name__}, got {value!r}")
+        values[name] = value
+    RunConfig(**{name: values[name] for name in defaults if name not in EXTRA})
+    return values
+
+
+def resumed(bag: str, given: dict) -> RunLog:
+    """The run to resume from its bag; ValueError if settings are given besides it."""
+    clash = sorted(set(given) & {f.name for f in dataclasses.fields(RunConfig)})
+    if clash:
+        raise ValueError(f"a resumed run takes its settings from its bag; do not set {', '.join(clash)}")
+    log = read_run(Path(bag))
+    if given.get("run_id", log.run) != log.run:
+        raise ValueError(f"the bag is of run {log.run}, not {given['run_id']}")
+    return log
+
+
 class Manager(Node):
     def __init__(self, options):
-        super().__init__("manager")
-        for field in dataclasses.fields(RunConfig):
-            self.declare_parameter(field.name, field.default)
-        self.declare_parameter("out", "runs/manager")
-        self.config = RunConfig(**{f.name: self.get_parameter(f.name).value for f in dataclasses.fields(RunConfig)})
-        self.out = Path(self.get_parameter("out").value)
+        super().__init__("manager", automatically_declare_parameters_from_overrides=True)
+        given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
+        values = settings(given)
+        self.log = resumed(values["resume"], given) if values["resume"] else None
+        if self.log:
+            values |= self.log.config.as_dict() | {"run_id": self.log.run}
+        for name, value in values.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, value)
+        self.config = RunConfig(**{name: values[name] for name in values if name not in EXTRA})
+        self.out = Path(values["out"])
+        self.run_id = values["run_id"] or uuid.uuid4().hex
+        self.replayed = 0                      # jobs taken from the bag of a resumed run
+        self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(run_to_msg(self.run_id, self.config))
+        self.stats_pub = self.create_publisher(GenerationStats, topics.GENERATION_STATS, topics.GENERATION_STATS_QOS)
         self.generation_pub = self.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
         self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS)
         self.status_pub = self.create_publisher(RunStatus, topics.STATUS, topics.STATUS_QOS)
@@ -53,7 +108,7 @@ class Manager(Node):
         self.started = time.monotonic()
         self.generation, self.jobs_done, self.episodes = -1, 0, 0
         self.stats, self.q_star = None, math.nan
-        self.heard = Servers(self, topics.LEARNERS)
+        self.heard = Servers(self, topics.LEARNERS, on_new=self.tick)
         self.create_timer(0.2, self.tick)
         threading.Thread(target=self.evolve, daemon=True).start()
 
@@ -70,26 +125,65 @@ class Manager(Node):
         except Exception as error:              # the run cannot go on: say why and exit non-zero
             self.get_logger().error(f"run failed: {error}")
             self.exit_code = 1
+        self.stats_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         self.context.try_shutdown()
 
     def evaluate(self, jobs):
+        generation = jobs[0].generation
+        recorded = self.recorded(jobs)
+        if len(recorded) == len(jobs) and generation < self.log.last_complete():
+            self.count(recorded.values(), replayed=True)      # no one inherits from it any more
+            return list(recorded.values())
         self.generation_pub.publish(Generation(
-            generation=jobs[0].generation, bodies=[body_to_msg(j.body) for j in jobs],
+            run=self.run_id, generation=generation, bodies=[body_to_msg(j.body) for j in jobs],
             parents=[-1 if j.parent is None else j.parent for j in jobs]))
+        for key, result in recorded.items():                  # the archive needs them again
+            self.result_pub.publish(result_to_msg(result, self.run_id, self.log.teachers[key]))
+        self.count(recorded.values(), replayed=True)
         with self.lock:
-            self.generation = jobs[0].generation
-            self.results = {}
-            self.todo = list(jobs)
+            self.generation = generation
+            self.results = dict(recorded)
+            self.todo = [job for job in jobs if (job.generation, job.robot) not in recorded]
             self.done.clear()
+            if not self.todo:
+                self.done.set()
         self.done.wait()
         if self.failure:
             raise RuntimeError(self.failure)
         return list(self.results.values())
 
+    def recorded(self, jobs) -> dict:
+        """The results the bag of a resumed run holds for these jobs, after checking that
+        its generation has their bodies (else the bag is of another run)."""
+        if self.log is None:
+            return {}
+        generation = jobs[0].generation
+        bodies = self.log.bodies.get(generation)
+        if bodies is not None and not all(np.array_equal(b, j.body) for b, j in zip(bodies, jobs)):
+            raise RuntimeError(f"generation {generation} of the bag has other bodies than this run's settings "
+                               f"and seed give")
+        return {(j.generation, j.robot): self.log.results[j.generation, j.robot] for j in jobs
+                if (j.generation, j.robot) in self.log.results}
+
+    def count(self, results, replayed=False) -> None:
+        for result in results:
+            self.jobs_done += 1
+            self.episodes += len(result.q)
+            self.replayed += replayed
+
     def report(self, stats) -> None:
+        """The figures of a finished generation: the last message of a run (the recorder
+        stops when it has the last generation's), after its status."""
         self.stats = stats
         self.q_star = stats.best_q if math.isnan(self.q_star) else max(self.q_star, stats.best_q)
         self.publish_status()
+        if self.log and stats.generation in self.log.stats:
+            if self.log.stats[stats.generation] != stats:
+                raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
+        else:
+            self.stats_pub.publish(GenerationStats(
+                run=self.run_id, generation=stats.generation, best_q=stats.best_q, median_q=stats.median_q,
+                diversity=stats.diversity, episodes=stats.episodes, best_robot=stats.best_robot))
 
     # The dispatcher, in the executor.
     def tick(self) -> None:
@@ -116,7 +210,7 @@ class Manager(Node):
             name = min(free, key=lambda n: len(self.held[n]))
             job = self.todo.pop(0)
             self.held[name][(job.generation, job.robot)] = job
-            self.learners[name].send_goal_async(Learn.Goal(job=job_to_msg(job))).add_done_callback(
+            self.learners[name].send_goal_async(Learn.Goal(job=job_to_msg(job, self.run_id))).add_done_callback(
                 lambda future, n=name, j=job: self.on_goal(n, j, future))
 
     def on_goal(self, name: str, job, future) -> None:
@@ -140,6 +234,8 @@ class Manager(Node):
                 if answer is None or not answer.result.result.samples:
                     raise ValueError(answer.result.message if answer else "no answer")
                 result = LearningResult(**result_fields(answer.result.result))
+                if answer.result.result.run != self.run_id:
+                    raise ValueError(f"result of run {answer.result.result.run!r} answers a job of this run")
                 if (result.generation, result.robot) != key or len(result.q) != self.config.evals:
                     raise ValueError(f"result of robot {result.robot} of generation {result.generation} "
                                      f"with {len(result.q)} samples does not answer the job")
@@ -149,8 +245,7 @@ class Manager(Node):
                 return
             self.results[key] = result
             self.result_pub.publish(answer.result.result)
-            self.jobs_done += 1
-            self.episodes += len(result.q)
+            self.count([result])
             self.hand_out()
             if len(self.results) == self.config.pop:
                 self.done.set()
@@ -159,14 +254,15 @@ class Manager(Node):
     def publish_status(self) -> None:
         total = self.config.pop * self.config.gens
         elapsed = time.monotonic() - self.started
+        learned = self.jobs_done - self.replayed
         stats = self.stats
         self.status_pub.publish(RunStatus(
-            generation=self.jobs_done // self.config.pop, generations=self.config.gens,
+            run=self.run_id, generation=self.jobs_done // self.config.pop, generations=self.config.gens,
             jobs_done=self.jobs_done, jobs_total=total,
             best_q=stats.best_q if stats else math.nan, median_q=stats.median_q if stats else math.nan,
             q_star=self.q_star,
             episodes=self.episodes, elapsed=elapsed,
-            eta=elapsed / self.jobs_done * (total - self.jobs_done) if self.jobs_done else math.nan))
+            eta=elapsed / learned * (total - self.jobs_done) if learned else math.nan))
 
 
 def main(argv=None) -> int:

@@ -73,6 +73,7 @@ class GenerationStats:
     median_q: float
     diversity: float
     episodes: int                    # episodes of the run so far
+    best_robot: int                  # index of the best robot (the first, if tied)
 
 
 @dataclass
@@ -104,10 +105,10 @@ def evolve(config: RunConfig, evaluate: Evaluate,
         results = _in_order(evaluate(jobs), jobs)
         episodes += sum(len(r.q) for r in results)
         fitness = np.array([r.fitness for r in results])
-        stats = GenerationStats(generation, float(fitness.max()), float(np.median(fitness)),
-                                diversity([m.body for m in population]), episodes)
-        run.generations.append(stats)
         champion = int(np.argmax(fitness))
+        stats = GenerationStats(generation, float(fitness.max()), float(np.median(fitness)),
+                                diversity([m.body for m in population]), episodes, champion)
+        run.generations.append(stats)
         if run.best is None or fitness[champion] > run.best.fitness:
             run.best, run.best_body = results[champion], population[champion].body
         report(stats)

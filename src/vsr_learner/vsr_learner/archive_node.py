@@ -3,8 +3,11 @@
 It learns each generation's bodies from /vsr/generation and every learned robot from
 /vsr/results (a result may arrive before its generation: it waits), and answers
 /vsr/archive/get_teachers for the seven social strategies exactly as the reference run
-does, and /vsr/archive/status with what it holds. A bad request gets success = false
-and a message; a bad message is logged and dropped; the node keeps serving.
+does, and /vsr/archive/status with what it holds. Everything is kept per run id, so
+runs sharing a ROS domain never inherit from each other; of each run it keeps the
+generations new robots can still inherit from (the newest two). A bad request gets
+success = false and a message; a bad message is logged and dropped; the node keeps
+serving.
 """
 import argparse
 
@@ -21,36 +24,29 @@ from vsr_msgs_py.spin import run
 from vsr_sim.body import validate
 
 
-class ArchiveNode(Node):
+class RunArchive:
+    """One run's archive, with the bodies of its generations and the results that came
+    before their generation."""
+
     def __init__(self):
-        super().__init__("archive")
         self.archive = Archive()
         self.bodies: dict[int, list] = {}
-        self.waiting: list[LearningResult] = []          # results of generations not yet announced
-        self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
-        self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
-        self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers, qos_profile=topics.SERVICE_QOS)
-        self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status, qos_profile=topics.SERVICE_QOS)
+        self.waiting: list[LearningResult] = []
 
-    def on_generation(self, msg: Generation) -> None:
-        try:
-            bodies = [validate(body_from_msg(b)) for b in msg.bodies]
-            self.archive.open_generation(msg.generation, len(bodies))
-        except ValueError as error:
-            self.get_logger().error(f"dropped generation {msg.generation}: {error}")
-            return
-        self.bodies.setdefault(msg.generation, bodies)
+    def open_generation(self, generation: int, bodies: list) -> None:
+        if generation < min(self.bodies, default=0):
+            raise ValueError(f"generation {generation} is older than the ones kept")
+        self.archive.open_generation(generation, len(bodies))
+        self.bodies.setdefault(generation, bodies)
+        self.archive.drop_before(generation - 1)          # generation g inherits from g - 1 only
+        self.bodies = {g: b for g, b in self.bodies.items() if g >= generation - 1}
         waiting, self.waiting = self.waiting, []
         for result in waiting:
-            self._store(result)
+            self.store(result)
 
-    def on_result(self, msg: ResultMsg) -> None:
-        try:
-            self._store(LearningResult(**result_fields(msg)))
-        except ValueError as error:
-            self.get_logger().error(f"dropped result of robot {msg.robot} of generation {msg.generation}: {error}")
-
-    def _store(self, result: LearningResult) -> None:
+    def store(self, result: LearningResult) -> None:
+        if result.generation < min(self.bodies, default=0):
+            return                                        # a late copy of a result no one inherits from
         bodies = self.bodies.get(result.generation)
         if bodies is None:
             self.waiting.append(result)
@@ -59,13 +55,40 @@ class ArchiveNode(Node):
             raise ValueError(f"robot {result.robot} is outside generation {result.generation}")
         self.archive.add(result.generation, Teacher(result.robot, bodies[result.robot], result.X, result.q))
 
+
+class ArchiveNode(Node):
+    def __init__(self):
+        super().__init__("archive")
+        self.runs: dict[str, RunArchive] = {}
+        self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
+        self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
+        self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers, qos_profile=topics.SERVICE_QOS)
+        self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status, qos_profile=topics.SERVICE_QOS)
+
+    def on_generation(self, msg: Generation) -> None:
+        try:
+            bodies = [validate(body_from_msg(b)) for b in msg.bodies]
+            self.runs.setdefault(msg.run, RunArchive()).open_generation(msg.generation, bodies)
+        except ValueError as error:
+            self.get_logger().error(f"dropped generation {msg.generation} of run {msg.run!r}: {error}")
+
+    def on_result(self, msg: ResultMsg) -> None:
+        try:
+            self.runs.setdefault(msg.run, RunArchive()).store(LearningResult(**result_fields(msg)))
+        except ValueError as error:
+            self.get_logger().error(f"dropped result of robot {msg.robot} of generation {msg.generation} "
+                                    f"of run {msg.run!r}: {error}")
+
     def on_get_teachers(self, request, response):
         try:
             if request.strategy not in SOCIAL:
                 raise ValueError(f"strategy {request.strategy!r} takes no teachers; "
                                  f"choose one of {', '.join(SOCIAL)}")
+            if request.run not in self.runs:
+                raise ValueError(f"generation {request.generation - 1} does not exist: "
+                                 f"nothing is known of run {request.run!r}")
             parent = request.parent if request.parent >= 0 else None
-            teachers, samples = self.archive.initial_samples(
+            teachers, samples = self.runs[request.run].archive.initial_samples(
                 request.seed, request.strategy, request.generation, request.robot,
                 validate(body_from_msg(request.body)), parent, request.n_0)
             response.success, response.message = True, ""
@@ -73,15 +96,17 @@ class ArchiveNode(Node):
             response.samples = samples_to_msgs(samples, [float("nan")] * len(samples))
         except ValueError as error:
             self.get_logger().warning(f"get_teachers for robot {request.robot} of generation "
-                                      f"{request.generation} failed: {error}")
+                                      f"{request.generation} of run {request.run!r} failed: {error}")
             response.success, response.message = False, str(error)
         return response
 
     def on_status(self, request, response):
-        counts = self.archive.counts()
-        response.generation = list(counts)
-        response.stored = [stored for stored, _ in counts.values()]
-        response.size = [size for _, size in counts.values()]
+        for run_id, held in sorted(self.runs.items()):
+            for generation, (stored, size) in held.archive.counts().items():
+                response.run.append(run_id)
+                response.generation.append(generation)
+                response.stored.append(stored)
+                response.size.append(size)
         return response
 
 

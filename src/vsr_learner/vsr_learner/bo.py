@@ -9,11 +9,12 @@ from typing import Callable, Generator
 
 import numpy as np
 from scipy.linalg import cho_solve
-from scipy.optimize import minimize
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import Matern
 
 from vsr_sim.brain import check_parameters
+
+# scikit-learn and scipy.optimize are imported where BO first needs them: the nodes that
+# only pass jobs and results around (manager, archive, launcher) import this module for
+# BOSettings and would pay about 0.8 s of CPU each at start-up for nothing.
 
 SQRT5 = np.sqrt(5.0)
 MAX_ALPHA = 1e-4
@@ -49,6 +50,9 @@ class Posterior:
         X, which = np.unique(X, axis=0, return_inverse=True)
         which = which.ravel()
         y = np.bincount(which, weights=y) / np.bincount(which)
+        from sklearn.gaussian_process import GaussianProcessRegressor
+        from sklearn.gaussian_process.kernels import Matern
+
         kernel = Matern(length_scale=settings.length_scale, length_scale_bounds="fixed", nu=2.5)
         alpha = settings.alpha
         while True:
@@ -94,6 +98,8 @@ class Posterior:
 
 def suggest(X: np.ndarray, y: np.ndarray, settings: BOSettings, rng: np.random.Generator) -> np.ndarray:
     """The next sample: the UCB maximiser found from random candidates and restarts."""
+    from scipy.optimize import minimize
+
     posterior = Posterior(X, y, settings)
     d = X.shape[1]
     candidates = rng.random((settings.candidates, d))

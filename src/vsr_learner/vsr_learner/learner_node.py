@@ -33,6 +33,7 @@ from vsr_sim.body import validate
 from vsr_sim.tasks import Task
 
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
+REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
 
 
 def job_from_msg(msg) -> LearningJob:
@@ -50,11 +51,11 @@ class Workers:
 
     def __init__(self, node: Node, group):
         self.node, self.group = node, group
-        self.heard = Servers(node, topics.WORKERS, group)
+        self.heard = Servers(node, topics.WORKERS, group, on_new=self.refresh)
         self.clients: dict = {}            # service name -> client
         self.holding: dict = {}            # service name -> (request, future) or None
         self.queue: deque = deque()
-        node.create_timer(1.0, self.refresh, callback_group=group)
+        node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
 
     def evaluate(self, request) -> Future:
         future = Future()
@@ -133,9 +134,10 @@ class Learner(Node):
 
     async def _learn(self, goal_handle):
         job = job_from_msg(goal_handle.request.job)
+        run_id = goal_handle.request.job.run
         teachers, initial = (), job.initial
         if job.strategy in SOCIAL and job.generation > 0:
-            teachers, initial = await self._teachers(job)
+            teachers, initial = await self._teachers(run_id, job)
         run_ = job_learning(job, initial)
         x, index, best = next(run_), 0, -np.inf
         while True:
@@ -154,10 +156,10 @@ class Learner(Node):
                 break
         goal_handle.succeed()
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
-        return Learn.Result(result=result_to_msg(result, teachers))
+        return Learn.Result(result=result_to_msg(result, run_id, teachers))
 
-    async def _teachers(self, job: LearningJob):
-        request = GetTeachers.Request(seed=job.seed, generation=job.generation, robot=job.robot,
+    async def _teachers(self, run_id: str, job: LearningJob):
+        request = GetTeachers.Request(run=run_id, seed=job.seed, generation=job.generation, robot=job.robot,
                                       strategy=job.strategy, body=body_to_msg(job.body),
                                       parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0)
         while True:

@@ -1,5 +1,8 @@
 # The bodies of one generation, published by the manager when the generation starts.
 
+# The run: the id its manager drew when it started (vsr_msgs/Run), kept when it resumes.
+string run
+# Generation number, from 0.
 uint32 generation
 # Robot i's body is bodies[i].
 vsr_msgs/Body[] bodies

@@ -1,5 +1,7 @@
 # A new body to learn a brain for: the unit of work the manager hands to learners.
 
+# The run: the id its manager drew when it started (vsr_msgs/Run), kept when it resumes.
+string run
 # Generation (0-based) and index of the robot in its generation.
 uint32 generation
 uint32 robot

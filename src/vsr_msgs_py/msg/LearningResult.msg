@@ -1,5 +1,7 @@
 # A learned body: every sample its BO evaluated, in evaluation order.
 
+# The run: the id its manager drew when it started (vsr_msgs/Run), kept when it resumes.
+string run
 uint32 generation
 uint32 robot
 # Indices (in generation - 1) of the teachers L_0 came from; empty without teachers.

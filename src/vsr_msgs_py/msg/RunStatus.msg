@@ -1,5 +1,7 @@
 # Progress of a run, published by the manager whenever a learning job finishes.
 
+# The run: the id its manager drew when it started (vsr_msgs/Run), kept when it resumes.
+string run
 # Generation in progress (0-based) and the run's number of generations.
 uint32 generation
 uint32 generations

@@ -7,7 +7,7 @@ conversion from a message raises ValueError naming the field that is wrong.
 """
 import numpy as np
 
-from vsr_msgs.msg import Body, LearningJob as LearningJobMsg, LearningResult, Sample, Task
+from vsr_msgs.msg import Body, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
 
 BODY_SIDE = 5
 
@@ -70,10 +70,10 @@ def samples_from_msgs(samples: list[Sample]) -> tuple[np.ndarray, np.ndarray]:
     return X, q
 
 
-def result_to_msg(result, teachers=()) -> LearningResult:
-    """A core LearningResult (generation, robot, X, q) and its teachers as a message."""
-    return LearningResult(generation=result.generation, robot=result.robot, teachers=[int(t) for t in teachers],
-                          samples=samples_to_msgs(result.X, result.q))
+def result_to_msg(result, run: str, teachers=()) -> LearningResult:
+    """A core LearningResult (generation, robot, X, q) of `run` and its teachers as a message."""
+    return LearningResult(run=run, generation=result.generation, robot=result.robot,
+                          teachers=[int(t) for t in teachers], samples=samples_to_msgs(result.X, result.q))
 
 
 def result_fields(msg: LearningResult) -> dict:
@@ -84,12 +84,11 @@ def result_fields(msg: LearningResult) -> dict:
     return {"generation": int(msg.generation), "robot": int(msg.robot), "X": X, "q": q}
 
 
-
-def job_to_msg(job) -> LearningJobMsg:
+def job_to_msg(job, run: str) -> LearningJobMsg:
     """A core LearningJob as a message; social learners fetch their L_0 from the archive,
     so only individual learning's theta travels with the job."""
     theta = job.initial[0] if job.strategy == "individual" and job.initial else []
-    return LearningJobMsg(generation=job.generation, robot=job.robot, body=body_to_msg(job.body),
+    return LearningJobMsg(run=run, generation=job.generation, robot=job.robot, body=body_to_msg(job.body),
                           task=task_to_msg(job.task), strategy=job.strategy,
                           parent=-1 if job.parent is None else job.parent,
                           theta=np.asarray(theta, dtype=float), seed=job.seed,
@@ -105,3 +104,13 @@ def job_fields(msg: LearningJobMsg) -> dict:
             "initial": (theta,) if len(theta) else (), "use_bo": msg.strategy != "no-bo",
             "seed": int(msg.seed), "catch_per_episode": bool(msg.catch_per_episode),
             "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent)}
+
+
+def run_to_msg(run: str, config) -> Run:
+    """A run's id and its RunConfig (by its fields, which Run repeats) as a message."""
+    return Run(run=run, **{name: getattr(config, name) for name in run_fields(Run())})
+
+
+def run_fields(msg: Run) -> dict:
+    """Keyword arguments of the core's RunConfig (which checks them)."""
+    return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name != "run"}

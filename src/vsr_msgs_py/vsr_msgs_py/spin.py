@@ -16,13 +16,18 @@ from rclpy.utilities import remove_ros_args
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
         argv: list[str] | None = None) -> int:
     """Spin the node until it or the process is stopped; the exit code is the node's
-    `exit_code` attribute if it has one (a node that finishes its work sets it)."""
+    `exit_code` attribute if it has one (a node that finishes its work sets it), 2 if
+    making the node raised ValueError (bad settings, whose message is printed)."""
     argv = sys.argv if argv is None else argv
     options = parser.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
     node = None
     try:
-        node = make_node(options)
+        try:
+            node = make_node(options)
+        except ValueError as error:                 # bad settings: say which, no traceback
+            print(f"{parser.prog}: {error}", file=sys.stderr)
+            return 2
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

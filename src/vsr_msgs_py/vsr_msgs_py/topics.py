@@ -1,12 +1,15 @@
 """Names and QoS of the system's topics and services, shared by every node.
 
 Everything a run decides travels on reliable, transient-local topics, so the recorder
-and nodes that join late still get the recent messages: the last two generations, the
-last status, and up to 1000 results (more than a generation of the paper's runs).
+and nodes that join late still get the recent messages: the run, the last two
+generations and their figures, the last status, and up to 1000 results (more than a
+generation of the paper's runs).
 """
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+RUN = "/vsr/run"                        # vsr_msgs/Run, once when a run starts
 GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
+GENERATION_STATS = "/vsr/generation_stats"  # vsr_msgs/GenerationStats, one per finished generation
 RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
 STATUS = "/vsr/status"                  # vsr_msgs/RunStatus
 GET_TEACHERS = "/vsr/archive/get_teachers"
@@ -22,7 +25,9 @@ def latched(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+RUN_QOS = latched(1)
 GENERATION_QOS = latched(2)
+GENERATION_STATS_QOS = latched(2)
 RESULTS_QOS = latched(1000)
 STATUS_QOS = latched(1)
 HEARTBEAT_QOS = qos_profile_sensor_data       # best effort: a lost heartbeat is replaced by the next

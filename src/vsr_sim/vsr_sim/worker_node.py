@@ -8,6 +8,7 @@ success = false and a message naming the problem; the node keeps serving.
 """
 import argparse
 import math
+import time
 
 from rclpy.node import Node
 
@@ -26,12 +27,19 @@ class Worker(Node):
         super().__init__(options.name or unique_name("worker"))
         self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS)
         send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
+        self.episodes = 0
+
+    def destroy_node(self) -> None:
+        # printed: the context (and with it /rosout) may be shut down by now
+        print(f"[{self.get_name()}]: ran {self.episodes} episodes; {time.process_time():.2f} s of CPU", flush=True)
+        super().destroy_node()
 
     def on_evaluate(self, request, response):
         try:
             task = Task(**task_fields(request.task))
             response.q = run_episode(body_from_msg(request.body), parameters_from_msg(request.parameters), task)
             response.success, response.message = True, ""
+            self.episodes += 1
         except ValueError as error:
             self.get_logger().error(f"rejected episode request: {error}")
             response.success, response.message, response.q = False, str(error), math.nan

@@ -1,0 +1,63 @@
+"""Episode throughput of the distributed system with the recorder on against off.
+
+The same No-BO run by `vsr-launch`, recorded and with --no-record, in the order on,
+off, off, on, on, off, so a drift of the machine's speed falls on both alike. All runs
+write identical files. Also prints the recorder's own CPU time against the workers'
+(what it takes from the episodes, steadier than wall time on a noisy machine) and the
+bag's size per 1,000 episodes. `recording_overhead: X` last: the wall time with the
+recorder over the wall time without, minus 1.
+"""
+import argparse
+import filecmp
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+POP, GENS, EVALS = 10, 2, 5
+RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", str(GENS), "--evals", str(EVALS),
+       "--n0", "1", "--seed", "2"]
+ORDER = ("on", "off", "off", "on", "on", "off")
+
+
+def cpu_seconds(log: Path, node: str) -> float:
+    """CPU seconds the nodes named `node...` logged at their exit (summed)."""
+    return sum(float(x) for x in re.findall(rf"\[{node}[^\]]*\]: .*?([0-9.]+) s of CPU", log.read_text()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--workers", type=int, default=2)
+    options = parser.parse_args()
+    launch = [os.path.join(os.path.dirname(sys.executable), "vsr-launch"), *RUN, "--workers", str(options.workers)]
+    episodes = POP * GENS * EVALS
+    times = {"on": [], "off": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        for i, mode in enumerate(ORDER):
+            start = time.perf_counter()
+            subprocess.run(launch + ["--out", str(out / str(i))] + (["--no-record"] if mode == "off" else []),
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            times[mode].append(time.perf_counter() - start)
+            print(f"recorder {mode}: {times[mode][-1]:.1f} s", flush=True)
+        same = all(filecmp.cmp(out / "0" / f, out / str(i) / f, shallow=False)
+                   for f in ("generations.csv", "result.json") for i in range(1, len(ORDER)))
+        recorded = [i for i, mode in enumerate(ORDER) if mode == "on"]
+        recorder_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "recorder") for i in recorded)
+        worker_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "worker") for i in recorded)
+        bag_bytes = sum(f.stat().st_size for i in recorded for f in (out / str(i) / "bag").iterdir())
+    on, off = sum(times["on"]), sum(times["off"])
+    print(f"{episodes} episodes a run, W = {options.workers}, {len(ORDER) // 2} runs each: recorder on {on:.1f} s, "
+          f"off {off:.1f} s; identical files: {same}")
+    print(f"recorder CPU {recorder_cpu:.2f} s against the workers' {worker_cpu:.1f} s: "
+          f"{recorder_cpu / worker_cpu:.4f}")
+    print(f"bag size: {bag_bytes / len(recorded) / episodes * 1000 / 1e6:.2f} MB per 1,000 episodes "
+          f"({EVALS} samples of 301 parameters per robot)")
+    print(f"recording_overhead: {on / off - 1:.4f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,251 @@
+"""Offline analysis of finished runs: the tables, figures and tests of SPEC.md, Experiments 1-2.
+
+Pure: it takes RunSummary objects (vsr-analyze builds them from bags) and only writes
+files, so it can be tested on synthetic runs. Everything is sorted (tasks, strategies, runs) and
+every strategy keeps one colour, so the same runs give the same files.
+"""
+import csv
+import re
+from dataclasses import dataclass, field
+from itertools import combinations
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import numpy as np  # noqa: E402
+from scipy.stats import false_discovery_control, mannwhitneyu  # noqa: E402
+
+from vsr_learner.strategies import STRATEGIES  # noqa: E402
+from vsr_sim.body import active_rate, compactness, validate  # noqa: E402
+
+ALPHA = 0.05
+MIN_RUNS = 2          # per strategy, for a test; see _test_rows
+TOO_FEW = "too few runs"
+
+
+@dataclass
+class RunSummary:
+    """What the analysis needs of one run."""
+    name: str
+    task: str
+    strategy: str
+    seed: int
+    q_star: float
+    best_body: np.ndarray
+    generations: list = field(default_factory=list)   # vsr_evolution.run.GenerationStats
+
+
+def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
+    """Write every table, figure and test for `runs` into `out`; return the paths written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = sorted(runs, key=lambda r: (r.task, r.strategy, r.seed, r.name))
+    colours = _colours({r.strategy for r in runs})
+    tests = _test_rows(runs)
+    paths = [_write_runs(runs, out / "runs.csv"), _write_generations(runs, out / "generations.csv"),
+             _write_csv(out / "tests.csv", TEST_FIELDS, tests)]
+    for task in sorted({r.task for r in runs}):
+        by_strategy = _by_strategy([r for r in runs if r.task == task])
+        stem = re.sub(r"[^A-Za-z0-9_-]", "_", task)
+        paths += [
+            _curve_figure(by_strategy, colours, "best_q", f"{task}: best q per generation",
+                          "best q", out / f"fitness_{stem}.png"),
+            _curve_figure(by_strategy, colours, "diversity", f"{task}: population diversity",
+                          "mean pairwise dissimilarity", out / f"diversity_{stem}.png"),
+            _qstar_figure(by_strategy, colours, task, out / f"qstar_{stem}.png"),
+            _descriptor_figure(by_strategy, colours, task, out / f"descriptors_{stem}.png"),
+        ]
+    summary = out / "summary.md"
+    summary.write_text(_summary(runs, tests))
+    return paths + [summary]
+
+
+# --- tables -------------------------------------------------------------------------
+
+RUN_FIELDS = ("name", "task", "strategy", "seed", "q_star", "active_rate", "compactness",
+              "generations", "episodes")
+GENERATION_FIELDS = ("name", "task", "strategy", "seed", "generation", "best_q", "median_q",
+                     "diversity")
+TEST_FIELDS = ("task", "strategy_a", "strategy_b", "n_a", "n_b", "U", "p", "p_adjusted",
+               "significant", "note")
+
+
+def _write_csv(path: Path, fields, rows) -> Path:
+    """Floats as repr (full precision, as the project's own records), None as empty."""
+    def cell(value):
+        return "" if value is None else repr(value) if isinstance(value, float) else value
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(fields)
+        writer.writerows([cell(row[k]) for k in fields] for row in rows)
+    return path
+
+
+def _write_runs(runs, path):
+    rows = []
+    for r in runs:
+        body = validate(r.best_body)   # a clear error rather than a division by zero
+        rows.append(dict(name=r.name, task=r.task, strategy=r.strategy, seed=r.seed,
+                         q_star=float(r.q_star), active_rate=active_rate(body),
+                         compactness=compactness(body), generations=len(r.generations),
+                         episodes=max((g.episodes for g in r.generations), default=0)))
+    return _write_csv(path, RUN_FIELDS, rows)
+
+
+def _write_generations(runs, path):
+    rows = [dict(name=r.name, task=r.task, strategy=r.strategy, seed=r.seed,
+                 generation=g.generation, best_q=float(g.best_q), median_q=float(g.median_q),
+                 diversity=float(g.diversity))
+            for r in runs for g in sorted(r.generations, key=lambda g: g.generation)]
+    return _write_csv(path, GENERATION_FIELDS, rows)
+
+
+# --- statistics ---------------------------------------------------------------------
+
+def _by_strategy(runs) -> dict[str, list[RunSummary]]:
+    return {s: [r for r in runs if r.strategy == s] for s in sorted({r.strategy for r in runs})}
+
+
+def _test_rows(runs) -> list[dict]:
+    """Two-sided Mann-Whitney U of q* for every pair of strategies of a task, BH per task.
+
+    A pair is tested only if both strategies have at least MIN_RUNS runs: scipy would test
+    1 against n, but its p can then never fall below 2 / (n + 1), so the row would only
+    look like evidence. Such pairs get note "too few runs", no U or p, and stay out of
+    the task's BH family. Ties, even all values identical, are left to scipy (p = 1).
+    """
+    rows = []
+    for task in sorted({r.task for r in runs}):
+        groups = {s: np.array([r.q_star for r in rs], dtype=float)
+                  for s, rs in _by_strategy([r for r in runs if r.task == task]).items()}
+        task_rows = []
+        for a, b in combinations(groups, 2):
+            row = dict(task=task, strategy_a=a, strategy_b=b, n_a=len(groups[a]),
+                       n_b=len(groups[b]), U=None, p=None, p_adjusted=None, significant=None,
+                       note="")
+            if min(row["n_a"], row["n_b"]) < MIN_RUNS:
+                row["note"] = TOO_FEW
+            else:
+                result = mannwhitneyu(groups[a], groups[b], alternative="two-sided")
+                row.update(U=float(result.statistic), p=float(result.pvalue))
+            task_rows.append(row)
+        tested = [row for row in task_rows if row["p"] is not None]
+        adjusted = false_discovery_control([row["p"] for row in tested], method="bh")
+        for row, p_adjusted in zip(tested, adjusted):
+            row.update(p_adjusted=float(p_adjusted), significant=bool(p_adjusted < ALPHA))
+        rows += task_rows
+    return rows
+
+
+def _summary(runs, tests) -> str:
+    """Per task: q* per strategy (runs, median, IQR) and the pairs that differ."""
+    lines = ["# Run analysis", ""]
+    if not runs:
+        return "\n".join(lines + ["No runs.", ""])
+    lines += [f"q*: best quality of a run. Pairwise two-sided Mann-Whitney U, Benjamini-Hochberg "
+              f"per task, alpha = {ALPHA}; strategies with fewer than {MIN_RUNS} runs are not "
+              f"tested.", ""]
+    for task in sorted({r.task for r in runs}):
+        by_strategy = _by_strategy([r for r in runs if r.task == task])
+        medians = {s: float(np.median([r.q_star for r in rs])) for s, rs in by_strategy.items()}
+        lines += [f"## {task}", "", "| strategy | runs | median q* | IQR (Q1 - Q3) |",
+                  "| --- | --- | --- | --- |"]
+        for s, rs in by_strategy.items():
+            q1, q3 = np.percentile([r.q_star for r in rs], [25, 75])
+            lines.append(f"| {s} | {len(rs)} | {medians[s]:.2f} | {q3 - q1:.2f} "
+                         f"({q1:.2f} - {q3:.2f}) |")
+        rows = [t for t in tests if t["task"] == task]
+        significant = [t for t in rows if t["significant"]]
+        lines.append("")
+        if not rows:
+            lines.append("Only one strategy: nothing to compare.")
+        elif not any(t["p"] is not None for t in rows):
+            lines.append("No pair has enough runs to test.")
+        elif not significant:
+            lines.append("No significant differences.")
+        else:
+            lines.append("Significant differences (higher median first):")
+            for t in significant:
+                hi, lo = sorted((t["strategy_a"], t["strategy_b"]), key=lambda s: -medians[s])
+                lines.append(f"- {hi} > {lo} (U = {t['U']:g}, p = {t['p']:.3g}, "
+                             f"adjusted p = {t['p_adjusted']:.3g})")
+        untested = sum(t["note"] == TOO_FEW for t in rows)
+        if untested:
+            lines.append(f"\n{untested} pair(s) not tested: {TOO_FEW}.")
+        lines.append("")
+    return "\n".join(lines)
+
+
+# --- figures ------------------------------------------------------------------------
+
+def _colours(strategies) -> dict[str, tuple]:
+    """The project's strategies keep their tab10 colour in every figure and every analysis;
+    unknown names take the remaining colours in sorted order."""
+    palette = plt.get_cmap("tab10").colors + plt.get_cmap("Dark2").colors
+    names = list(STRATEGIES) + sorted(set(strategies) - set(STRATEGIES))
+    return {s: palette[i % len(palette)] for i, s in enumerate(names)}
+
+
+def _mean_sd(rs, attribute):
+    """Per generation number: mean and sample SD over the runs that reached it (runs may
+    differ in length); SD is NaN where only one run contributes, so no band is drawn."""
+    gens = sorted({g.generation for r in rs for g in r.generations})
+    column = {n: i for i, n in enumerate(gens)}
+    values = np.full((len(rs), len(gens)), np.nan)
+    for row, r in enumerate(rs):
+        for g in r.generations:
+            values[row, column[g.generation]] = getattr(g, attribute)
+    count = np.sum(~np.isnan(values), axis=0)
+    mean = np.nansum(values, axis=0) / count
+    squares = np.nansum((values - mean) ** 2, axis=0)
+    sd = np.where(count > 1, np.sqrt(squares / np.maximum(count - 1, 1)), np.nan)
+    return np.array(gens), mean, sd
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _curve_figure(by_strategy, colours, attribute, title, ylabel, path):
+    """Mean over runs per strategy, band of +- one SD."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for s, rs in by_strategy.items():
+        gens, mean, sd = _mean_sd(rs, attribute)
+        ax.plot(gens, mean, color=colours[s], label=f"{s} (n={len(rs)})")
+        ax.fill_between(gens, mean - sd, mean + sd, color=colours[s], alpha=0.2, linewidth=0)
+    ax.set(title=title, xlabel="generation", ylabel=ylabel)
+    ax.legend(fontsize="small")
+    return _save(fig, path)
+
+
+def _qstar_figure(by_strategy, colours, task, path):
+    """Boxplots of q* with each run drawn on top (small n makes boxes alone misleading)."""
+    fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(by_strategy) + 2), 4.5))
+    names = list(by_strategy)
+    data = [[r.q_star for r in by_strategy[s]] for s in names]
+    boxes = ax.boxplot(data, patch_artist=True, showfliers=False, medianprops={"color": "black"})
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right")
+    for i, (s, values) in enumerate(zip(names, data), start=1):
+        boxes["boxes"][i - 1].set(facecolor=colours[s], alpha=0.5)
+        ax.scatter(np.full(len(values), i), values, color=colours[s], edgecolor="black",
+                   zorder=3, s=18)
+    ax.set(title=f"{task}: q* per run", ylabel="q*")
+    return _save(fig, path)
+
+
+def _descriptor_figure(by_strategy, colours, task, path):
+    """The best body of every run in descriptor space."""
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for s, rs in by_strategy.items():
+        bodies = [validate(r.best_body) for r in rs]
+        ax.scatter([active_rate(b) for b in bodies], [compactness(b) for b in bodies],
+                   color=colours[s], label=s, edgecolor="black", s=30)
+    ax.set(title=f"{task}: best bodies", xlabel="rate of active voxels", ylabel="compactness",
+           xlim=(-0.05, 1.05), ylim=(0, 1.05))
+    ax.legend(fontsize="small")
+    return _save(fig, path)

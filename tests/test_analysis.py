@@ -1,0 +1,166 @@
+"""vsr_evolution.analysis.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds, best-many clearly best."""
+import csv
+from itertools import combinations
+
+import matplotlib.image
+import numpy as np
+import pytest
+from scipy.stats import mannwhitneyu
+
+from vsr_evolution.analysis import RunSummary, analyze
+from vsr_evolution.run import GenerationStats
+from vsr_sim.body import active_rate, compactness
+
+TASKS = ("simple", "carry")
+STRATEGIES = ("best-many", "individual", "parent")
+LEVEL = {"best-many": 100.0, "individual": 50.0, "parent": 52.0}
+GENS, POP_EPISODES = 6, 200 * 50
+
+
+def body(rng):
+    """Valid 5 x 5 body: full bottom row, random column stacks on it, one actuator."""
+    b = np.zeros((5, 5), dtype=int)
+    for col in range(5):
+        height = rng.integers(1, 6)
+        b[5 - height:, col] = rng.integers(1, 5, size=height)
+    b[4, rng.integers(5)] = 3
+    return b
+
+
+def run(task, strategy, seed, gens=GENS):
+    rng = np.random.default_rng([TASKS.index(task) if task in TASKS else 9,
+                                 STRATEGIES.index(strategy) if strategy in STRATEGIES else 9, seed])
+    best = LEVEL.get(strategy, 60.0) * (1 - np.exp(-np.arange(1, gens + 1) / 2)) \
+        + rng.normal(0, 2, gens)
+    generations = [GenerationStats(g, float(best[g]), float(best[g] * 0.6), float(10 - g + rng.random()),
+                                   POP_EPISODES * (g + 1), 0) for g in range(gens)]
+    return RunSummary(f"{task}_{strategy}_{seed}", task, strategy, seed, float(best.max()), body(rng),
+                      generations)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return [run(t, s, seed) for t in TASKS for s in STRATEGIES for seed in range(4)]
+
+
+@pytest.fixture(scope="module")
+def out(runs, tmp_path_factory):
+    out = tmp_path_factory.mktemp("analysis")
+    analyze(runs, out)
+    return out
+
+
+def read(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def bh(p):
+    """Benjamini-Hochberg by its definition, independent of scipy."""
+    p = np.asarray(p, dtype=float)
+    m, order = len(p), np.argsort(p)
+    scaled = p[order] * m / np.arange(1, m + 1)
+    adjusted = np.minimum.accumulate(scaled[::-1])[::-1]
+    result = np.empty(m)
+    result[order] = np.minimum(adjusted, 1)
+    return result
+
+
+def test_writes_every_file(runs, tmp_path):
+    paths = analyze(runs, tmp_path)
+    expected = {"runs.csv", "generations.csv", "tests.csv", "summary.md"} | {
+        f"{kind}_{t}.png" for t in TASKS for kind in ("fitness", "diversity", "qstar", "descriptors")}
+    assert {p.name for p in paths} == expected
+    assert all(p.exists() and p.stat().st_size > 0 for p in paths)
+
+
+def test_pngs_are_images(out):
+    for path in sorted(out.glob("*.png")):
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        image = matplotlib.image.imread(path)
+        assert image.ndim == 3 and image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_runs_and_generations_tables(runs, out):
+    rows = {r["name"]: r for r in read(out / "runs.csv")}
+    assert len(rows) == len(runs)
+    for r in runs:
+        row = rows[r.name]
+        assert float(row["q_star"]) == r.q_star
+        assert float(row["active_rate"]) == active_rate(r.best_body)
+        assert float(row["compactness"]) == compactness(r.best_body)
+        assert int(row["generations"]) == GENS and int(row["episodes"]) == GENS * POP_EPISODES
+    generations = read(out / "generations.csv")
+    assert len(generations) == len(runs) * GENS
+    first = generations[0]
+    source = next(r for r in runs if r.name == first["name"]).generations[int(first["generation"])]
+    assert float(first["best_q"]) == source.best_q and float(first["diversity"]) == source.diversity
+
+
+def test_p_values_are_scipys_and_bh_adjusted(runs, out):
+    rows = read(out / "tests.csv")
+    assert len(rows) == len(TASKS) * 3
+    for task in TASKS:
+        task_rows = [r for r in rows if r["task"] == task]
+        assert [(r["strategy_a"], r["strategy_b"]) for r in task_rows] == list(combinations(STRATEGIES, 2))
+        for r in task_rows:
+            a = [x.q_star for x in runs if x.task == task and x.strategy == r["strategy_a"]]
+            b = [x.q_star for x in runs if x.task == task and x.strategy == r["strategy_b"]]
+            direct = mannwhitneyu(a, b, alternative="two-sided")
+            assert (int(r["n_a"]), int(r["n_b"])) == (4, 4)
+            assert float(r["U"]) == direct.statistic and float(r["p"]) == direct.pvalue
+        np.testing.assert_allclose([float(r["p_adjusted"]) for r in task_rows],
+                                   bh([float(r["p"]) for r in task_rows]), rtol=1e-12)
+
+
+def test_clearly_better_strategy_is_significant(out):
+    for r in read(out / "tests.csv"):
+        if "best-many" in (r["strategy_a"], r["strategy_b"]):
+            assert r["significant"] == "True" and float(r["p_adjusted"]) < 0.05
+    summary = (out / "summary.md").read_text()
+    assert summary.count("- best-many > individual") == 2
+    assert summary.count("- best-many > parent") == 2
+    assert "| best-many | 4 |" in summary
+
+
+def test_single_run(tmp_path):
+    paths = analyze([run("simple", "parent", 0)], tmp_path)
+    assert len(paths) == 8
+    assert read(tmp_path / "tests.csv") == []
+    assert "nothing to compare" in (tmp_path / "summary.md").read_text()
+    assert matplotlib.image.imread(tmp_path / "fitness_simple.png").ndim == 3
+
+
+def test_too_few_runs_and_identical_values(tmp_path):
+    runs = [run("simple", "best-many", seed) for seed in range(4)] + [run("simple", "parent", 0)]
+    for seed in range(3):   # three runs with the same q* as each other and as best-many's first
+        tied = run("simple", "individual", seed)
+        tied.q_star = runs[0].q_star
+        runs.append(tied)
+    rows = {(r["strategy_a"], r["strategy_b"]): r for r in read(analyze(runs, tmp_path)[2])}
+    for pair in [("best-many", "parent"), ("individual", "parent")]:
+        assert rows[pair]["note"] == "too few runs" and rows[pair]["p"] == "" \
+            and rows[pair]["significant"] == ""
+    tested = rows[("best-many", "individual")]
+    assert tested["note"] == "" and float(tested["p"]) == float(tested["p_adjusted"])   # family of 1
+    summary = (tmp_path / "summary.md").read_text()
+    assert "2 pair(s) not tested: too few runs." in summary
+
+
+def test_identical_q_star_everywhere_gives_p_one(tmp_path):
+    runs = [run("simple", s, seed) for s in ("parent", "individual") for seed in range(3)]
+    for r in runs:
+        r.q_star = 42.0
+    row, = read(analyze(runs, tmp_path)[2])
+    assert float(row["p"]) == 1.0 and row["significant"] == "False"
+
+
+def test_output_is_deterministic(runs, out, tmp_path):
+    analyze(list(reversed(runs)), tmp_path)
+    for path in sorted(out.iterdir()):
+        assert (tmp_path / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def test_empty_input(tmp_path):
+    analyze([], tmp_path)
+    assert read(tmp_path / "runs.csv") == [] and "No runs." in (tmp_path / "summary.md").read_text()

@@ -1,0 +1,108 @@
+"""Starting and stopping the system as a user does: a params file, bad settings, Ctrl-C."""
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from ros_helpers import executable, start
+
+RUN_YAML = """\
+manager:
+  ros__parameters:
+    task: steps
+    strategy: no-bo
+    pop: 2
+    gens: 1
+    evals: 2
+    n0: 1
+    seed: 3
+    il_sigma: 0
+"""
+
+
+def run(*args):
+    return subprocess.run([executable(args[0]), *args[1:]], capture_output=True, text=True, timeout=600)
+
+
+def processes_on_domain(domain: int) -> dict[int, str]:
+    """Command lines by PID of the processes (but this one) started on ROS domain `domain`."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            if f"ROS_DOMAIN_ID={domain}".encode() in environ:
+                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:                     # gone meanwhile, or not ours to read
+            continue
+    return found
+
+
+@pytest.mark.slow
+def test_params_file_runs_the_system_like_vsr_evolve(tmp_path):
+    params = tmp_path / "run.yaml"
+    params.write_text(RUN_YAML)
+    launched = run("vsr-launch", "--params-file", str(params), "--out", str(tmp_path / "launch"), "--workers", "1")
+    assert launched.returncode == 0, launched.stderr + (tmp_path / "launch" / "nodes.log").read_text()
+    evolved = run("vsr-evolve", "--task", "steps", "--strategy", "no-bo", "--pop", "2", "--gens", "1",
+                  "--evals", "2", "--n0", "1", "--seed", "3", "--il-sigma", "0", "--out", str(tmp_path / "evolve"))
+    assert evolved.returncode == 0, evolved.stderr
+    for name in ("generations.csv", "result.json"):
+        assert (tmp_path / "launch" / name).read_bytes() == (tmp_path / "evolve" / name).read_bytes()
+    # The command line wins over the file.
+    overridden = run("vsr-evolve", "--params-file", str(params), "--seed", "4", "--out", str(tmp_path / "seed4"))
+    assert overridden.returncode == 0, overridden.stderr
+    assert json.loads((tmp_path / "seed4" / "result.json").read_text())["seed"] == 4
+
+
+@pytest.mark.parametrize("text,problem", [
+    (RUN_YAML.replace("pop:", "popp:"), "unknown parameter 'popp'"),
+    (RUN_YAML.replace("manager:", "learner:"), "not a parameters file of the manager"),
+    (RUN_YAML.replace("pop: 2", "pop: 0"), "pop must be a positive integer"),
+    ("manager: [", "cannot read the params file"),
+])
+def test_bad_params_file_is_named(tmp_path, text, problem):
+    params = tmp_path / "run.yaml"
+    params.write_text(text)
+    result = run("vsr-launch", "--params-file", str(params), "--out", str(tmp_path / "out"))
+    assert result.returncode == 2 and problem in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("args,problem", [
+    (["-p", "pop:=0"], "pop must be a positive integer"),
+    (["-p", "popp:=3"], "unknown parameter popp"),
+    (["-p", "pop:=many"], "parameter pop must be of type int"),
+    (["-p", "strategy:=best-two"], "unknown strategy 'best-two'"),
+])
+def test_manager_names_bad_parameters(args, problem):
+    result = run("vsr-manager", "--ros-args", *args)
+    assert result.returncode == 2 and problem in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_manager_reads_its_params_file(tmp_path):
+    params = tmp_path / "run.yaml"
+    params.write_text(RUN_YAML.replace("gens: 1", "gens: 0"))
+    result = run("vsr-manager", "--ros-args", "--params-file", str(params))
+    assert result.returncode == 2 and "gens must be a positive integer" in result.stderr, result.stderr
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
+    launcher = start([executable("vsr-launch"), "--task", "steps", "--pop", "4", "--gens", "20", "--evals", "4",
+                      "--n0", "2", "--out", str(tmp_path), "--learners", "2", "--workers", "2"])
+    deadline = time.monotonic() + 300
+    for line in launcher.stdout:                   # the first progress line: every node is up and working
+        if line.startswith("generation "):
+            break
+        assert time.monotonic() < deadline, "no progress line"
+    assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, manager, 2 + 2
+    launcher.send_signal(signal.SIGINT)
+    assert launcher.wait(timeout=60) == 130
+    assert "interrupted: stopping the nodes" in launcher.stdout.read()
+    assert processes_on_domain(ros_domain) == {}

@@ -1,0 +1,188 @@
+"""The bag of a real run: read by two independent readers, replayed, analysed, recovered
+after SIGKILL, and resumed to the files of an uninterrupted run."""
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from PIL import Image
+from rosbags.highlevel import AnyReader
+from ros_helpers import executable, start
+from test_launch import processes_on_domain
+
+from vsr_msgs_py import topics
+
+SETTINGS = ["--task", "steps", "--pop", "3", "--evals", "3", "--n0", "2", "--workers", "2"]
+FILES = ("generations.csv", "result.json")
+
+
+def run(*args, ok=True):
+    result = subprocess.run([executable(args[0]), *map(str, args[1:])], capture_output=True, text=True,
+                            timeout=900)
+    assert not ok or result.returncode == 0, result.stdout + result.stderr
+    return result
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two finished runs of the system, with their bags."""
+    root = tmp_path_factory.mktemp("runs")
+    for name, strategy, seed in (("a", "best-many", 1), ("b", "random-one", 2)):
+        run("vsr-launch", *SETTINGS, "--gens", "2", "--strategy", strategy, "--seed", seed, "--out", root / name)
+    return root
+
+
+def read_with_rosbags(bag):
+    with AnyReader([bag]) as reader:           # types from the bag's own schemas
+        return [(c.topic, reader.deserialize(data, c.msgtype)) for c, _, data in reader.messages()]
+
+
+def read_with_mcap(bag):
+    decoded = []
+    for path in sorted(bag.glob("*.mcap")):
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            assert reader.get_header().profile == "ros2"
+            decoded += [(channel.topic, msg) for _, channel, _, msg in reader.iter_decoded_messages()]
+    return decoded
+
+
+@pytest.mark.slow
+def test_both_readers_read_every_message(runs):
+    bag = runs / "a" / "bag"
+    by_rosbags, by_mcap = read_with_rosbags(bag), read_with_mcap(bag)
+    assert len(by_rosbags) == len(by_mcap) > 0
+    result = json.loads((runs / "a" / "result.json").read_text())
+    for messages in (by_rosbags, by_mcap):
+        of = lambda topic: [m for t, m in messages if t == topic]       # noqa: E731
+        (run_msg,) = of(topics.RUN)
+        assert (run_msg.task, run_msg.strategy, run_msg.pop, run_msg.seed) == ("steps", "best-many", 3, 1)
+        assert [g.generation for g in of(topics.GENERATION)] == [0, 1]
+        assert all(len(g.bodies) == 3 and len(g.bodies[0].voxels) == 25 for g in of(topics.GENERATION))
+        results = of(topics.RESULTS)
+        assert sorted((r.generation, r.robot) for r in results) == [(g, i) for g in (0, 1) for i in range(3)]
+        assert all(len(r.samples) == 3 and len(r.samples[0].parameters) == 301 for r in results)
+        stats = of(topics.GENERATION_STATS)
+        assert max(s.best_q for s in stats) == result["q_star"]
+        assert of(topics.STATUS)[-1].jobs_done == 6
+        best = max(results, key=lambda r: max(s.q for s in r.samples))
+        brain = max(best.samples, key=lambda s: s.q).parameters
+        assert np.array_equal(np.asarray(brain), result["parameters"])
+
+
+@pytest.mark.slow
+def test_replay_robot_gives_the_recorded_q_and_draws_it(runs, tmp_path):
+    gif = tmp_path / "best.gif"
+    replayed = run("vsr-replay", "robot", runs / "a" / "bag", "--generation", 1, "--rank", 0, "--render", gif)
+    assert "identical" in replayed.stdout, replayed.stdout
+    with Image.open(gif) as image:
+        assert image.n_frames > 50
+    other = run("vsr-replay", "robot", runs / "b" / "bag", "--generation", 0, "--rank", 2)
+    assert "identical" in other.stdout
+
+
+@pytest.mark.slow
+def test_analyze_two_runs(runs, tmp_path):
+    out = tmp_path / "analysis"
+    run("vsr-analyze", runs / "a" / "bag", runs / "b" / "bag", "--out", out)
+    for name in ("runs.csv", "generations.csv", "tests.csv", "summary.md", "fitness_steps.png",
+                 "diversity_steps.png", "qstar_steps.png", "descriptors_steps.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = (out / "runs.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1].startswith("a,steps,best-many,1,")
+    q_star = float(rows[1].split(",")[4])
+    assert q_star == json.loads((runs / "a" / "result.json").read_text())["q_star"]
+    assert "## steps" in (out / "summary.md").read_text()
+
+
+@pytest.mark.slow
+def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_domain):
+    reference = tmp_path / "reference"
+    run("vsr-evolve", *SETTINGS[:-2], "--gens", "3", "--strategy", "similar-many", "--seed", "5", "--out", reference)
+    out = tmp_path / "killed"
+    launcher = start([executable("vsr-launch"), *SETTINGS, "--gens", "3", "--strategy", "similar-many",
+                      "--seed", "5", "--out", str(out)])
+    deadline = time.monotonic() + 600
+    for line in launcher.stdout:           # killed in generation 2, after a job of it is done
+        if line.startswith("generation 2/3, jobs 4/9"):
+            break
+        assert time.monotonic() < deadline and launcher.poll() is None, "the run did not get there"
+    for pid in processes_on_domain(ros_domain):
+        os.kill(pid, signal.SIGKILL)      # the whole system at once, recorder too
+    launcher.wait(timeout=60)
+    checked = run("vsr-bag", "check", out / "bag", ok=False)
+    assert checked.returncode == 1 and "vsr-bag recover" in checked.stderr and "Traceback" not in checked.stderr
+    recovered = run("vsr-bag", "recover", out / "bag")
+    assert "recovered" in recovered.stdout
+    messages = read_with_rosbags(out / "bag")
+    assert messages == [] or len(messages) == len(read_with_mcap(out / "bag"))
+    assert len([m for t, m in messages if t == topics.RESULTS]) >= 4      # generation 0 and one of 1
+
+    resumed = run("vsr-launch", "--resume", out, "--workers", "2")
+    assert "resuming run" in resumed.stdout
+    for name in FILES:
+        assert (out / name).read_bytes() == (reference / name).read_bytes()
+    assert math.isfinite(json.loads((out / "result.json").read_text())["q_star"])
+    assert run("vsr-bag", "check", out / "bag").returncode == 0            # one bag, two files
+    assert len(list((out / "bag").glob("*.mcap"))) == 2
+
+
+@pytest.mark.slow
+def test_play_republishes_with_the_recorded_qos(runs, ros_context, executor):
+    import rclpy
+    from vsr_msgs.msg import Generation, Run
+
+    node = rclpy.create_node("listener", context=ros_context)
+    executor.add_node(node)
+    got = {topics.RUN: [], topics.GENERATION: []}
+    node.create_subscription(Run, topics.RUN, got[topics.RUN].append, topics.RUN_QOS)
+    node.create_subscription(Generation, topics.GENERATION, got[topics.GENERATION].append, topics.GENERATION_QOS)
+    player = start([executable("vsr-replay"), "play", str(runs / "a" / "bag"), "--rate", "50",
+                    "--topics", topics.RUN, topics.GENERATION])
+    deadline = time.monotonic() + 120
+    while len(got[topics.GENERATION]) < 2 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    assert player.wait(timeout=60) == 0
+    assert "published 3 messages on 2 topics" in player.stdout.read()
+    assert [g.generation for g in got[topics.GENERATION]] == [0, 1] and got[topics.RUN][0].seed == 1
+
+
+def foreign_bag(path):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from vsr_msgs_py.bag import BagWriter
+    with BagWriter(path) as writer:
+        writer.add_topic("/chatter", "std_msgs/msg/String")
+        writer.write("/chatter", serialize_message(String(data="hello")), 1)
+    return path
+
+
+FOREIGN = "no /vsr/run topic, so not a bag of a vsr run"
+
+
+@pytest.mark.parametrize("damage,problem,on_resume", [
+    (lambda bag: None, FOREIGN, FOREIGN),
+    (lambda bag: (bag / "bag_0.mcap").write_bytes(b""), "empty .mcap", "empty .mcap"),
+    # --resume recovers a killed bag first; this one then shows it is not a run's
+    (lambda bag: (bag / "bag_0.mcap").write_bytes((bag / "bag_0.mcap").read_bytes()[:-50]), "vsr-bag recover",
+     FOREIGN),
+    (lambda bag: (bag / "bag_0.mcap").write_bytes(b"not an mcap at all"), "not an MCAP file", "not an MCAP file"),
+    (lambda bag: (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: 5}"),
+     "not a rosbag2 metadata file", "not a rosbag2 metadata file"),
+])
+def test_bad_bags_are_named(tmp_path, damage, problem, on_resume):
+    bag = foreign_bag(tmp_path / "bag")
+    damage(bag)
+    for command, expected in ((["vsr-analyze", bag, "--out", tmp_path / "out"], problem),
+                              (["vsr-replay", "robot", bag, "--generation", 0], problem),
+                              (["vsr-launch", "--resume", tmp_path], on_resume)):
+        result = run(*command, ok=False)
+        assert result.returncode in (1, 2) and expected in result.stderr, (command, result.stderr)
+        assert "Traceback" not in result.stderr
