@@ -4,13 +4,15 @@ The same No-BO run by `vsr-launch`, recorded and with --no-record, in the order 
 off, off, on, on, off, so a drift of the machine's speed falls on both alike. All runs
 write identical files. Also prints the recorder's own CPU time against the workers'
 (what it takes from the episodes, steadier than wall time on a noisy machine) and the
-bag's size per 1,000 episodes. `recording_overhead: X` last: the wall time with the
-recorder over the wall time without, minus 1.
+bag's size per 1,000 episodes. `recording_overhead: X` last: the median wall time with
+the recorder over the median without, minus 1 (medians: one run slowed by the machine
+does not decide it).
 """
 import argparse
 import filecmp
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -49,9 +51,9 @@ def main() -> None:
         recorder_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "recorder") for i in recorded)
         worker_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "worker") for i in recorded)
         bag_bytes = sum(f.stat().st_size for i in recorded for f in (out / str(i) / "bag").iterdir())
-    on, off = sum(times["on"]), sum(times["off"])
-    print(f"{episodes} episodes a run, W = {options.workers}, {len(ORDER) // 2} runs each: recorder on {on:.1f} s, "
-          f"off {off:.1f} s; identical files: {same}")
+    on, off = statistics.median(times["on"]), statistics.median(times["off"])
+    print(f"{episodes} episodes a run, W = {options.workers}, {len(ORDER) // 2} runs each: median recorder on "
+          f"{on:.1f} s, off {off:.1f} s; identical files: {same}")
     print(f"recorder CPU {recorder_cpu:.2f} s against the workers' {worker_cpu:.1f} s: "
           f"{recorder_cpu / worker_cpu:.4f}")
     print(f"bag size: {bag_bytes / len(recorded) / episodes * 1000 / 1e6:.2f} MB per 1,000 episodes "

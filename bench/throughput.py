@@ -2,14 +2,17 @@
 
 The same run (No-BO, so nearly all the time is episodes), in this process tree, by
 `vsr-launch` with W workers and one learner and by `vsr-evolve --jobs W` (a
-multiprocessing.Pool of W processes), in the order system, pool, pool, system, so a
-drift of the machine's speed falls on both alike. All four write identical files; each
-is timed from start to exit, node start-up included. Prints `system_over_pool: X` last
-(episodes per second of the system over those of the pool, over both runs of each).
+multiprocessing.Pool of W processes), three times each in the order system, pool,
+pool, system, system, pool, so a drift of the machine's speed falls on both alike. All
+runs write identical files; each is timed from start to exit, node start-up and
+shutdown included. Prints `system_over_pool: X` last: the median time of the pool's
+runs over the median of the system's (medians: one run slowed by the machine, which
+here happens, does not decide it).
 """
 import argparse
 import filecmp
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -18,6 +21,7 @@ import time
 POP, GENS, EVALS = 20, 2, 5
 RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", str(GENS), "--evals", str(EVALS),
        "--n0", "1", "--seed", "1"]
+ORDER = ("system", "pool", "pool", "system", "system", "pool")
 
 
 def timed(args: list[str]) -> float:
@@ -37,15 +41,14 @@ def main() -> None:
                 "pool": [os.path.join(bin_dir, "vsr-evolve"), *RUN, "--jobs", str(options.workers)]}
     times = {"system": [], "pool": []}
     with tempfile.TemporaryDirectory() as out:
-        for i, name in enumerate(("system", "pool", "pool", "system")):
+        for i, name in enumerate(ORDER):
             times[name].append(timed(commands[name] + ["--out", f"{out}/{i}"]))
             print(f"{name}: {times[name][-1]:.1f} s", flush=True)
         same = all(filecmp.cmp(f"{out}/0/{f}", f"{out}/{i}/{f}", shallow=False)
-                   for f in ("generations.csv", "result.json") for i in (1, 2, 3))
-    system, pool = sum(times["system"]), sum(times["pool"])
-    print(f"{2 * episodes} episodes each, W = {options.workers}: system {system:.1f} s "
-          f"({2 * episodes / system:.2f}/s), pool {pool:.1f} s ({2 * episodes / pool:.2f}/s); "
-          f"identical files: {same}")
+                   for f in ("generations.csv", "result.json") for i in range(1, len(ORDER)))
+    system, pool = statistics.median(times["system"]), statistics.median(times["pool"])
+    print(f"{episodes} episodes a run, W = {options.workers}, median of 3: system {system:.1f} s "
+          f"({episodes / system:.2f}/s), pool {pool:.1f} s ({episodes / pool:.2f}/s); identical files: {same}")
     print(f"system_over_pool: {pool / system:.3f}")
 
 

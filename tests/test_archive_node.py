@@ -12,7 +12,7 @@ from vsr_evolution.genotype import random_body
 from vsr_learner.archive import Archive
 from vsr_learner.job import LearningResult
 from vsr_learner.strategies import SOCIAL, Teacher
-from vsr_msgs.msg import Generation, LearningResult as ResultMsg
+from vsr_msgs.msg import Generation, LearningResult as ResultMsg, Run
 from vsr_msgs.srv import ArchiveStatus, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_to_msg, result_to_msg
@@ -51,6 +51,7 @@ def test_archive_node(ros_context, executor):
         executor.add_node(node)
         generations = node.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
         results = node.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS)
+        node.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(Run(run="run-b", gens=1))
         get_teachers = node.create_client(GetTeachers, topics.GET_TEACHERS)
         get_status = node.create_client(ArchiveStatus, topics.ARCHIVE_STATUS)
         assert get_teachers.wait_for_service(timeout_sec=60) and get_status.wait_for_service(timeout_sec=60)
@@ -66,12 +67,12 @@ def test_archive_node(ros_context, executor):
         assert not call(executor, get_teachers, teachers_request("best-one")).success   # incomplete
         for result in RESULTS[2:] + RESULTS[:1]:         # robot 0 twice: stored once
             results.publish(result_to_msg(result, RUN))
-        # Another run on the same domain: generation 0 of other bodies and results.
+        # Another run on the same domain, of one generation: forgotten once it is learned.
         generations.publish(Generation(run="run-b", generation=0, bodies=[body_to_msg(b) for b in BODIES[::-1]],
                                        parents=[-1] * SIZE))
         for result in RESULTS:
             results.publish(result_to_msg(LearningResult(0, result.robot, 1 - result.X, -result.q), "run-b"))
-        wait_for(executor, get_status, {(RUN, 0): (SIZE, SIZE), ("run-b", 0): (SIZE, SIZE)})
+        wait_for(executor, get_status, {(RUN, 0): (SIZE, SIZE)})
 
         reference = Archive()
         reference.open_generation(0, SIZE)
@@ -100,9 +101,10 @@ def test_archive_node(ros_context, executor):
         for generation in (1, 2):
             generations.publish(Generation(run=RUN, generation=generation, bodies=[body_to_msg(b) for b in BODIES],
                                            parents=[0] * SIZE))
-        wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE), ("run-b", 0): (SIZE, SIZE)})
+        wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE)})
     finally:
         assert stop(archive) == 0
     log = archive.stdout.read()
     assert "dropped result of robot 2 of generation 0" in log
+    assert "run run-b is learned to its end: forgotten" in log
 

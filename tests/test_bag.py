@@ -447,7 +447,7 @@ def test_clear_errors(tmp_path):
     mcap.unlink()
     with pytest.raises(ValueError, match='missing'):
         bag.check(good)
-    with pytest.raises(FileExistsError):
+    with pytest.raises(ValueError, match="exists: a bag is there"):
         bag.BagWriter(good)
 
 

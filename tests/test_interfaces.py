@@ -9,8 +9,9 @@ import rclpy
 from ros_helpers import call, executable, start, stop
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from vsr_msgs.msg import Body, Task
+from vsr_msgs.msg import Body, Heartbeat, Task
 from vsr_msgs.srv import EvaluateEpisode
+from vsr_msgs_py import topics
 from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields, run_fields, run_to_msg,
                                  result_to_msg, samples_from_msgs, task_fields, task_to_msg)
 from vsr_evolution.run import RunConfig
@@ -26,7 +27,7 @@ WALKER = "00000/33333/30003/30003/40004"
 PUBLISHER = textwrap.dedent(f"""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from vsr_msgs.msg import Body, Task
+    from vsr_msgs.msg import Body, Heartbeat, Task
     from vsr_msgs_py.convert import body_to_msg
     from vsr_sim.body import parse
     rclpy.init()
@@ -70,8 +71,11 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         catch = make_task("catch", rng=stream(0, "task"))
         good = request(body_to_msg(body), task_to_msg(catch), x.tolist())
         expected = run_episode(body, x, catch)
+        loads = []
+        node.create_subscription(Heartbeat, topics.WORKERS, lambda beat: loads.append(beat.load), topics.HEARTBEAT_QOS)
         answer = call(executor, client, good)
         assert answer.success and answer.message == "" and answer.q == expected
+        assert 1 in loads                 # heard during the episode (a Catch episode lasts seconds)
 
         bad_body = body_to_msg(body)
         bad_body.voxels[5:10] = 0                          # cuts the body in two

@@ -6,15 +6,18 @@ simulation workers.
 """
 import dataclasses
 import os
+import uuid
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler, TimerAction
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from vsr_evolution.run import RunConfig
+
+END_GRACE = 10.0             # seconds the recorder has, after the manager exits, to record the run's end
 
 
 def _nodes(context):
@@ -25,15 +28,19 @@ def _nodes(context):
         parameters[field.name] = text.lower() == "true" if field.type in (bool, "bool") else \
             type(field.default)(text)
     parameters["out"] = value("out")
+    parameters["run_id"] = uuid.uuid4().hex
     learners, workers = int(value("learners")), int(value("workers"))
     slots = -(-max(parameters["pop"], 2 * workers) // learners)      # as vsr-launch
     manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters])
-    # The run is over when the manager exits (done or failed): end the launch and its nodes.
-    end_with_manager = RegisterEventHandler(OnProcessExit(
-        target_action=manager, on_exit=[EmitEvent(event=Shutdown(reason="the manager exited"))]))
     recorder = Node(package="vsr_evolution", executable="recorder", name="recorder",
-                    arguments=["--out", os.path.join(parameters["out"], "bag")])
-    return ([recorder, Node(package="vsr_learner", executable="archive", name="archive"), manager, end_with_manager]
+                    arguments=["--out", os.path.join(parameters["out"], "bag"), "--run", parameters["run_id"]])
+    # The run is over when the recorder has its end, or a little after the manager exits
+    # (done or failed): then the launch ends, and its nodes with it.
+    end = [RegisterEventHandler(OnProcessExit(target_action=recorder, on_exit=[
+               EmitEvent(event=Shutdown(reason="the run is recorded"))])),
+           RegisterEventHandler(OnProcessExit(target_action=manager, on_exit=[TimerAction(period=END_GRACE, actions=[
+               EmitEvent(event=Shutdown(reason="the manager exited"))])]))]
+    return ([recorder, Node(package="vsr_learner", executable="archive", name="archive"), manager, *end]
             + [Node(package="vsr_learner", executable="learner", name=f"learner_{i}",
                     arguments=["--name", f"learner_{i}", "--slots", str(slots)]) for i in range(learners)]
             + [Node(package="vsr_sim", executable="worker", name=f"worker_{i}",

@@ -31,11 +31,15 @@ def main(argv=None) -> int:
     parser.add_argument("bags", nargs="+", type=Path, help="bag folders (a run's RUN_DIR/bag)")
     parser.add_argument("--out", type=Path, required=True, help="folder for the tables, figures and summary")
     options = parser.parse_args(argv)
-    runs = []
+    runs, seen = [], set()
     try:
         for bag in options.bags:
             logs = read_runs(bag)
             for run_id, log in logs.items():
+                if run_id in seen:
+                    print(f"{bag}: run {run_id} is in an earlier bag too; counted once", file=sys.stderr)
+                    continue
+                seen.add(run_id)
                 name = bag.resolve().parent.name if bag.name == "bag" else bag.name
                 name = name if len(logs) == 1 else f"{name}:{run_id[:8]}"
                 runs.append(summary(name, log))

@@ -72,13 +72,14 @@ def params_file_arguments(parser: argparse.ArgumentParser, path: Path) -> list[s
     if len(nodes) != 1 or not isinstance(nodes[0], dict) or not isinstance(nodes[0].get("ros__parameters"), dict):
         parser.error(f"{path} is not a parameters file of the manager: expected 'manager: ros__parameters: "
                      f"{{...}}' (or '/**:')")
-    options = {action.dest: action for action in parser._actions if action.option_strings}
+    known = [f.name for f in dataclasses.fields(RunConfig)] + ["out"]
+    options = {action.dest: action for action in parser._actions if action.dest in known}
     args = []
     for name, value in nodes[0]["ros__parameters"].items():
         action = options.get(name)
-        if action is None or name in ("params_file", "help"):
-            parser.error(f"{path}: unknown parameter {name!r}; known are "
-                         f"{', '.join(f.name for f in dataclasses.fields(RunConfig))}, out")
+        if action is None:
+            parser.error(f"{path}: unknown parameter {name!r}; known are {', '.join(known)}"
+                         + (" (a run goes on with vsr-launch --resume)" if name in ("resume", "run_id") else ""))
         if isinstance(action, argparse._StoreTrueAction):
             if not isinstance(value, bool):
                 parser.error(f"{path}: {name} must be true or false, got {value!r}")

@@ -33,14 +33,25 @@ def _executable(name: str) -> str:
     return os.path.join(os.path.dirname(sys.executable), name)
 
 
+def parameter(name: str, value) -> list[str]:
+    """`-p name:=value`; ROS reads the value as YAML, so a string is quoted (else an out
+    folder named 2026 would arrive as an integer)."""
+    if isinstance(value, bool):
+        text = str(value).lower()
+    elif isinstance(value, (str, Path)):
+        text = "'" + str(value).replace("'", "''") + "'"
+    else:
+        text = repr(value)
+    return ["-p", f"{name}:={text}"]
+
+
 def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None) -> list[str]:
     """The manager's command line: every setting as a ROS parameter (or the bag it resumes)."""
     args = [_executable("vsr-manager"), "--ros-args"]
     for field in dataclasses.fields(RunConfig) if resume is None else ():
-        value = getattr(config, field.name)
-        args += ["-p", f"{field.name}:={str(value).lower() if isinstance(value, bool) else value}"]
-    args += ["-p", f"resume:={resume}"] if resume else []
-    return args + ["-p", f"out:={out}", "-p", f"run_id:={run_id}"]
+        args += parameter(field.name, getattr(config, field.name))
+    args += parameter("resume", resume) if resume else []
+    return args + parameter("out", out) + parameter("run_id", run_id)
 
 
 def resumed(parser, options) -> tuple[RunConfig, str]:
@@ -50,14 +61,14 @@ def resumed(parser, options) -> tuple[RunConfig, str]:
     bag = options.resume / BAG
     try:
         try:
-            log = read_run(bag)
+            log = read_run(bag, results=False)
         except IncompleteBag:
             info = recover(bag)
             print(f"{bag} was not closed (the run was killed): recovered, {info.message_count} messages saved")
-            log = read_run(bag)
+            log = read_run(bag, results=False)
     except ValueError as error:
         parser.error(f"cannot resume from {options.resume}: {error}")
-    print(f"resuming run {log.run}: {log.last_complete() + 1} of {log.config.gens} generations are in its bag")
+    print(f"resuming run {log.run}: {len(log.stats)} of {log.config.gens} generations finished in its bag")
     options.out = options.resume
     return log.config, log.run
 
@@ -114,7 +125,7 @@ def main(argv=None) -> int:
         return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
     record = [] if options.no_record else [_executable("vsr-recorder"), "--out", str(options.out / BAG),
-                                           "--until-done", run_id] + (["--append"] if options.resume else [])
+                                           "--run", run_id] + (["--append"] if options.resume else [])
     # A resumed run's recorder starts once the manager has read the bag and published the
     # run (it would otherwise find the file being appended); what the manager publishes
     # meanwhile is latched, so none of it is lost.

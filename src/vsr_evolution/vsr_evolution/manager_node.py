@@ -70,10 +70,7 @@ def resumed(bag: str, given: dict) -> RunLog:
     clash = sorted(set(given) & {f.name for f in dataclasses.fields(RunConfig)})
     if clash:
         raise ValueError(f"a resumed run takes its settings from its bag; do not set {', '.join(clash)}")
-    log = read_run(Path(bag))
-    if given.get("run_id", log.run) != log.run:
-        raise ValueError(f"the bag is of run {log.run}, not {given['run_id']}")
-    return log
+    return read_run(Path(bag), given.get("run_id") or None)
 
 
 class Manager(Node):
@@ -125,7 +122,8 @@ class Manager(Node):
         except Exception as error:              # the run cannot go on: say why and exit non-zero
             self.get_logger().error(f"run failed: {error}")
             self.exit_code = 1
-        self.stats_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
+        for publisher in (self.result_pub, self.stats_pub):
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         self.context.try_shutdown()
 
     def evaluate(self, jobs):
@@ -172,15 +170,15 @@ class Manager(Node):
             self.replayed += replayed
 
     def report(self, stats) -> None:
-        """The figures of a finished generation: the last message of a run (the recorder
-        stops when it has the last generation's), after its status."""
+        """The figures of a finished generation (published, but for those the bag of a
+        resumed run holds already; the last generation's always, as the end of the run
+        the recorder waits for), after the status."""
         self.stats = stats
         self.q_star = stats.best_q if math.isnan(self.q_star) else max(self.q_star, stats.best_q)
         self.publish_status()
-        if self.log and stats.generation in self.log.stats:
-            if self.log.stats[stats.generation] != stats:
-                raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
-        else:
+        if self.log and stats.generation in self.log.stats and self.log.stats[stats.generation] != stats:
+            raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
+        if not (self.log and stats.generation in self.log.stats) or stats.generation + 1 == self.config.gens:
             self.stats_pub.publish(GenerationStats(
                 run=self.run_id, generation=stats.generation, best_q=stats.best_q, median_q=stats.median_q,
                 diversity=stats.diversity, episodes=stats.episodes, best_robot=stats.best_robot))

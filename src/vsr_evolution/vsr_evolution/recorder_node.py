@@ -5,18 +5,20 @@ every sample of every learned robot, generation figures, status, heartbeats), wi
 reliability and durability its publishers offer, so latched messages published before
 it started are recorded too. A result, generation or run is flushed to disk as it comes
 (a killed run loses at most the job in flight); the rest every few seconds. With
-`--until-done RUN_ID` it closes the bag and exits once that run's last generation is
+`--run RUN_ID` it records that run only (other runs on the domain are skipped; the
+heartbeats of the shared nodes are kept) and closes the bag once the run's end is
 recorded. The bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`,
 `vsr-replay`, `vsr-analyze` and `vsr-launch --resume` read it.
 """
 import argparse
+import struct
 import time
 from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from vsr_msgs.msg import GenerationStats, Run
+from vsr_msgs.msg import GenerationStats, LearningResult, Run
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter, adapted_qos, message_type, qos_dict
 from vsr_msgs_py.spin import run
@@ -25,47 +27,72 @@ PREFIX = "/vsr/"
 DISCOVERY_PERIOD = 0.5       # seconds between looks for new topics
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
 FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
+SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
+
+
+def run_of(data: bytes) -> str:
+    """The run id of a serialized run message: `run` is its first field, a CDR string
+    (after the 4-byte encapsulation header: uint32 length with the NUL, then the bytes)."""
+    (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
+    return data[8:8 + length - 1].decode()
 
 
 class Recorder(Node):
     def __init__(self, options):
         super().__init__(options.name)
-        self.bag = BagWriter(options.out, append=options.append)
-        self.until_done = options.until_done
-        self.generations: dict[str, int] = {}       # run id -> its number of generations
-        self.recorded: set[str] = set()
+        self.only = options.run
+        self.bag = BagWriter(options.out, append=options.append, custom_data={"run": options.run} if options.run else None)
+        self.config = None                          # the recorded run's Run message, once heard
+        self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
+        self.figures: set[int] = set()              # generations whose figures are recorded
+        self.seen: set[str] = set()                 # topics subscribed to, or refused
         self.dirty = False
-        self.exit_code = 0
         self.create_timer(DISCOVERY_PERIOD, self.discover)
         self.create_timer(FLUSH_PERIOD, self.flush)
-        self.get_logger().info(f"recording {PREFIX}* into {options.out}")
+        self.get_logger().info(f"recording {PREFIX}* into {options.out}" + (f" (run {options.run})" if options.run else ""))
 
     def discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
-            if name in self.recorded or not name.startswith(PREFIX) or len(types) != 1:
+            if name in self.seen or not name.startswith(PREFIX) or len(types) != 1:
                 continue
             offered = [qos_dict(info.qos_profile) for info in self.get_publishers_info_by_topic(name)]
             if not offered:
                 continue                            # no publisher yet: nothing to learn its QoS from
-            self.bag.add_topic(name, types[0], offered)
-            self.create_subscription(message_type(types[0]), name, lambda data, info, topic=name: self.on_message(topic, data, info),
+            self.seen.add(name)
+            try:
+                kind = message_type(types[0])
+                self.bag.add_topic(name, types[0], offered)
+            except ValueError as error:             # not installed here, not a .msg type, another type than in the bag
+                self.get_logger().warning(f"not recording {name}: {error}")
+                continue
+            self.create_subscription(kind, name, lambda data, info, topic=name: self.on_message(topic, data, info),
                                      adapted_qos(offered), raw=True)
-            self.recorded.add(name)
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
+        if self.only and topic not in SHARED and run_of(data) != self.only:
+            return
         self.bag.write(topic, data, time.time_ns(), info["source_timestamp"])
         if topic in FLUSH_AT_ONCE:
             self.bag.flush()
         else:
             self.dirty = True
+        if self.only and topic in (topics.RUN, topics.RESULTS, topics.GENERATION_STATS):
+            self.follow(topic, data)
+
+    def follow(self, topic: str, data: bytes) -> None:
+        """Close once the run's end is recorded: its last generation's figures and every
+        robot of it (the results may come after the figures, on their own topic)."""
         if topic == topics.RUN:
-            msg = deserialize_message(data, Run)
-            self.generations[msg.run] = msg.gens
-        elif topic == topics.GENERATION_STATS and self.until_done:
-            msg = deserialize_message(data, GenerationStats)
-            if msg.run == self.until_done and msg.generation + 1 == self.generations.get(msg.run):
-                self.get_logger().info(f"run {msg.run} is recorded to its end")
-                self.context.try_shutdown()
+            self.config = deserialize_message(data, Run)
+        elif topic == topics.RESULTS:
+            msg = deserialize_message(data, LearningResult)
+            self.robots.setdefault(msg.generation, set()).add(msg.robot)
+        else:
+            self.figures.add(deserialize_message(data, GenerationStats).generation)
+        last = self.config.gens - 1 if self.config else None
+        if last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
+            self.get_logger().info(f"run {self.only} is recorded to its end")
+            self.context.try_shutdown()
 
     def flush(self) -> None:
         if self.dirty:
@@ -87,6 +114,6 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="the bag folder (new, unless --append)")
     parser.add_argument("--append", action="store_true",
                         help="add a file to an existing bag (a resumed run goes on in its bag)")
-    parser.add_argument("--until-done", metavar="RUN_ID", help="stop once this run's last generation is recorded")
+    parser.add_argument("--run", metavar="RUN_ID", help="record this run only, and stop once its end is recorded")
     parser.add_argument("--name", default="recorder", help="node name (default recorder)")
     return run(parser, Recorder, argv)

@@ -1,8 +1,9 @@
 """vsr-replay: a recorded run again, from its bag alone.
 
   play BAG    republishes the recorded messages on their topics, with their QoS and
-              their recorded timing (--rate 2 plays twice as fast), for other nodes,
-              rviz-like tools or a new recorder.
+              their recorded timing (--rate 2 plays twice as fast; a pause of more than
+              5 s, such as a resumed run's downtime, is played as 5 s), for other
+              nodes, tools or a new recorder.
   robot BAG   rebuilds one robot (body and learned brain) of a generation, runs its
               best episode again in Evolution Gym, checks it gives the recorded q bit
               for bit, and with --render draws it (GIF, or MP4 with ffmpeg), headless.
@@ -15,6 +16,8 @@ from pathlib import Path
 from vsr_evolution.runlog import read_run
 from vsr_learner.job import LearningJob, episode_task
 from vsr_sim.episode import Arena
+
+MAX_PAUSE = 5.0              # seconds: a longer pause in a recording (a resumed run's downtime) is played as this
 
 
 def replay_robot(options) -> int:
@@ -56,10 +59,13 @@ def play(options) -> int:
     node = rclpy.create_node("replay")
     publishers = {name: node.create_publisher(message_type(info.topics[name][0]), name, adapted_qos(info.qos[name]))
                   for name in wanted}
-    count, started, first = 0, time.monotonic(), None
+    count, started, first, previous = 0, time.monotonic(), None, None
     try:
         for topic, _, data, log_time in messages(options.bag, topics=wanted):
             first = log_time if first is None else first
+            if previous is not None and log_time - previous > MAX_PAUSE * 1e9:
+                first += log_time - previous - int(MAX_PAUSE * 1e9)     # a stopped run's downtime
+            previous = log_time
             delay = started + (log_time - first) / 1e9 / options.rate - time.monotonic()
             if delay > 0:
                 time.sleep(delay)

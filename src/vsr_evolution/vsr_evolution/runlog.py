@@ -28,7 +28,6 @@ class RunLog:
     run: str
     config: RunConfig
     bodies: dict = field(default_factory=dict)       # generation -> list of 5 x 5 bodies
-    parents: dict = field(default_factory=dict)      # generation -> list of parent indices (-1: none)
     results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult
     teachers: dict = field(default_factory=dict)     # (generation, robot) -> teacher indices
     stats: dict = field(default_factory=dict)        # generation -> GenerationStats
@@ -61,7 +60,9 @@ class RunLog:
 
     @property
     def best(self) -> tuple[int, int]:
-        """(generation, robot) of the run's q* (the first generation reaching it)."""
+        """(generation, robot) of the run's q* so far (the first generation reaching it)."""
+        if not self.stats:
+            raise ValueError(f"run {self.run} has no finished generation in the bag")
         best = max(self.stats.values(), key=lambda s: (s.best_q, -s.generation))
         return best.generation, best.best_robot
 
@@ -77,22 +78,21 @@ def _same_result(a: LearningResult, b: LearningResult) -> bool:
     return np.array_equal(a.X, b.X) and np.array_equal(a.q, b.q)
 
 
-def read_runs(bag: Path) -> dict[str, RunLog]:
-    """Every run of a bag by run id; ValueError if the bag is not readable or not ours."""
+def read_runs(bag: Path, results: bool = True) -> dict[str, RunLog]:
+    """Every run of a bag by run id (without their results: only what the rest says);
+    ValueError if the bag is not readable or not a run's."""
     info = check(bag)
     if topics.RUN not in info.topics:
         raise ValueError(f"{bag}: no {topics.RUN} topic, so not a bag of a vsr run (topics: "
                          f"{', '.join(sorted(info.topics)) or 'none'})")
     runs: dict[str, RunLog] = {}
-    pending = []
-    for topic, type_name, data, _ in messages(bag, topics=list(TYPES)):
+    for _, _, data, _ in messages(bag, topics=[topics.RUN]):       # the settings first, then the rest streamed
+        msg = deserialize_message(data, Run)
+        _keep(runs, msg.run, RunLog(msg.run, RunConfig(**run_fields(msg))), lambda a, b: a.config == b.config,
+              f"settings of run {msg.run}")
+    wanted = [topics.GENERATION, topics.GENERATION_STATS] + ([topics.RESULTS] if results else [])
+    for topic, _, data, _ in messages(bag, topics=wanted):
         msg = deserialize_message(data, TYPES[topic])
-        if topic == topics.RUN:
-            log = RunLog(msg.run, RunConfig(**run_fields(msg)))
-            _keep(runs, msg.run, log, lambda a, b: a.config == b.config, f"settings of run {msg.run}")
-        else:
-            pending.append((topic, msg))
-    for topic, msg in pending:
         log = runs.get(msg.run)
         if log is None:
             raise ValueError(f"{bag}: messages of run {msg.run!r}, whose settings are not in the bag")
@@ -100,7 +100,6 @@ def read_runs(bag: Path) -> dict[str, RunLog]:
             bodies = [body_from_msg(b) for b in msg.bodies]
             _keep(log.bodies, msg.generation, bodies, lambda a, b: all(map(np.array_equal, a, b)),
                   f"bodies of generation {msg.generation}")
-            log.parents.setdefault(msg.generation, list(msg.parents))
         elif topic == topics.RESULTS:
             key = (msg.generation, msg.robot)
             _keep(log.results, key, LearningResult(**result_fields(msg)), _same_result,
@@ -110,12 +109,16 @@ def read_runs(bag: Path) -> dict[str, RunLog]:
             stats = GenerationStats(msg.generation, msg.best_q, msg.median_q, msg.diversity, msg.episodes,
                                     msg.best_robot)
             _keep(log.stats, msg.generation, stats, lambda a, b: a == b, f"figures of generation {msg.generation}")
+    for log in runs.values():
+        missing = sorted(set(log.stats) - set(log.bodies))
+        if missing:
+            raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
     return runs
 
 
-def read_run(bag: Path, run: str | None = None) -> RunLog:
+def read_run(bag: Path, run: str | None = None, results: bool = True) -> RunLog:
     """The one run of a bag (or the run `run` of a bag with several)."""
-    runs = read_runs(bag)
+    runs = read_runs(bag, results)
     if run is not None:
         if run not in runs:
             raise ValueError(f"{bag} has no run {run!r}; it has {', '.join(runs)}")

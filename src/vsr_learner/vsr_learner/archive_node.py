@@ -5,7 +5,8 @@ It learns each generation's bodies from /vsr/generation and every learned robot 
 /vsr/archive/get_teachers for the seven social strategies exactly as the reference run
 does, and /vsr/archive/status with what it holds. Everything is kept per run id, so
 runs sharing a ROS domain never inherit from each other; of each run it keeps the
-generations new robots can still inherit from (the newest two). A bad request gets
+generations new robots can still inherit from (the newest two), and forgets a run once
+its last generation is learned (it learns the number of generations from /vsr/run). A bad request gets
 success = false and a message; a bad message is logged and dropped; the node keeps
 serving.
 """
@@ -16,7 +17,7 @@ from rclpy.node import Node
 from vsr_learner.archive import Archive
 from vsr_learner.job import LearningResult
 from vsr_learner.strategies import SOCIAL, Teacher
-from vsr_msgs.msg import Generation, LearningResult as ResultMsg
+from vsr_msgs.msg import Generation, LearningResult as ResultMsg, Run
 from vsr_msgs.srv import ArchiveStatus, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_from_msg, result_fields, samples_to_msgs
@@ -60,10 +61,15 @@ class ArchiveNode(Node):
     def __init__(self):
         super().__init__("archive")
         self.runs: dict[str, RunArchive] = {}
+        self.gens: dict[str, int] = {}                   # run id -> its number of generations
+        self.create_subscription(Run, topics.RUN, self.on_run, topics.RUN_QOS)
         self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
         self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
         self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers, qos_profile=topics.SERVICE_QOS)
         self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status, qos_profile=topics.SERVICE_QOS)
+
+    def on_run(self, msg: Run) -> None:
+        self.gens[msg.run] = msg.gens
 
     def on_generation(self, msg: Generation) -> None:
         try:
@@ -74,10 +80,15 @@ class ArchiveNode(Node):
 
     def on_result(self, msg: ResultMsg) -> None:
         try:
-            self.runs.setdefault(msg.run, RunArchive()).store(LearningResult(**result_fields(msg)))
+            held = self.runs.setdefault(msg.run, RunArchive())
+            held.store(LearningResult(**result_fields(msg)))
         except ValueError as error:
             self.get_logger().error(f"dropped result of robot {msg.robot} of generation {msg.generation} "
                                     f"of run {msg.run!r}: {error}")
+            return
+        if msg.run in self.gens and held.archive.complete(self.gens[msg.run] - 1):
+            del self.runs[msg.run]                       # no robot will inherit from it any more
+            self.get_logger().info(f"run {msg.run} is learned to its end: forgotten")
 
     def on_get_teachers(self, request, response):
         try:

@@ -159,7 +159,11 @@ class BagWriter:
                  chunk_size: int = CHUNK_SIZE, append: bool = False):
         self.directory, info, self._files, self._topics = Path(directory), {}, [], {}
         if not append:
-            self.directory.mkdir(parents=True)  # rosbag2 too refuses an existing bag directory
+            try:
+                self.directory.mkdir(parents=True)  # rosbag2 too refuses an existing bag directory
+            except FileExistsError:
+                raise ValueError(f'{directory} exists: a bag is there (append to it, or choose '
+                                 'another folder)') from None
         else:
             try:
                 info, self._files, self._topics = _check(self.directory)

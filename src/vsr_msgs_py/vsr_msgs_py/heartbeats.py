@@ -3,7 +3,6 @@
 Discovery through heartbeats rather than the ROS graph: the graph keeps the endpoints
 of a SIGKILLed process for a long time, a silent heartbeat shows it at once.
 """
-import itertools
 import math
 import time
 from typing import Callable
@@ -21,11 +20,14 @@ def send_heartbeats(node: Node, topic: str, server: str, load: Callable[[], int]
     often in the first period: a node that just started is heard while discovery settles,
     so work reaches it at once."""
     publisher = node.create_publisher(Heartbeat, topic, topics.HEARTBEAT_QOS)
-    beats = itertools.count()
+    started, last = time.monotonic(), [-math.inf]
 
     def beat():
-        n = next(beats)
-        if n < FAST or n % FAST == 0:
+        # By the clock, not by counting ticks: a worker's timer misses every tick that
+        # falls in an episode, and must still beat after each one.
+        now = time.monotonic()
+        if now - started < topics.HEARTBEAT_PERIOD or now - last[0] >= 0.9 * topics.HEARTBEAT_PERIOD:
+            last[0] = now
             publisher.publish(Heartbeat(server=server, load=load()))
     node.create_timer(topics.HEARTBEAT_PERIOD / FAST, beat, callback_group=group)
 

@@ -8,16 +8,17 @@ import sys
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
-        argv: list[str] | None = None) -> int:
+        argv: list[str] | None = None, executor: Callable[[], Executor] | None = None) -> int:
     """Spin the node until it or the process is stopped; the exit code is the node's
     `exit_code` attribute if it has one (a node that finishes its work sets it), 2 if
-    making the node raised ValueError (bad settings, whose message is printed)."""
+    making the node raised ValueError (bad settings, whose message is printed). The
+    executor is single-threaded unless a factory of another is given."""
     argv = sys.argv if argv is None else argv
     options = parser.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)
@@ -28,7 +29,7 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         except ValueError as error:                 # bad settings: say which, no traceback
             print(f"{parser.prog}: {error}", file=sys.stderr)
             return 2
-        rclpy.spin(node)
+        rclpy.spin(node, executor and executor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

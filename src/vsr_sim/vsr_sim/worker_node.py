@@ -1,15 +1,17 @@
 """vsr-worker: the simulation-worker node, a thin ROS shell over `run_episode`.
 
 It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time,
-and says so on /vsr/heartbeats/workers (between episodes, so an episode must take less
-than the heartbeat timeout, 10 s; the paper's take 1 to 3 s). A
-bad request (invalid body, unknown task, wrong-length or non-finite parameters) gets
+and says so on /vsr/heartbeats/workers, from a thread of its own, so it is heard during
+long episodes too (the simulator runs Python between its steps, which lets the
+heartbeat thread in). A bad request (invalid body, unknown task, wrong-length or non-finite parameters) gets
 success = false and a message naming the problem; the node keeps serving.
 """
 import argparse
 import math
 import time
 
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
@@ -25,8 +27,11 @@ from vsr_sim.tasks import Task
 class Worker(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("worker"))
-        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS)
-        send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
+        self.busy = False
+        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode",
+                        lambda: int(self.busy), MutuallyExclusiveCallbackGroup())
         self.episodes = 0
 
     def destroy_node(self) -> None:
@@ -35,6 +40,7 @@ class Worker(Node):
         super().destroy_node()
 
     def on_evaluate(self, request, response):
+        self.busy = True
         try:
             task = Task(**task_fields(request.task))
             response.q = run_episode(body_from_msg(request.body), parameters_from_msg(request.parameters), task)
@@ -43,6 +49,8 @@ class Worker(Node):
         except ValueError as error:
             self.get_logger().error(f"rejected episode request: {error}")
             response.success, response.message, response.q = False, str(error), math.nan
+        finally:
+            self.busy = False
         return response
 
 
@@ -51,4 +59,4 @@ def main(argv=None) -> int:
         prog="vsr-worker", description="Simulation worker: evaluates Evolution Gym episodes on request "
                                        "(service ~/evaluate_episode). ROS arguments follow --ros-args.")
     parser.add_argument("--name", help="node name (default: worker_ and a random suffix)")
-    return run(parser, Worker, argv)
+    return run(parser, Worker, argv, lambda: MultiThreadedExecutor(num_threads=2))

@@ -1,0 +1,37 @@
+"""Heartbeats: a node whose executor is busy (a worker in back-to-back episodes) is
+still heard after each job, so it is never taken for gone while it works."""
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from vsr_msgs.msg import Heartbeat
+from vsr_msgs_py import topics
+from vsr_msgs_py.heartbeats import send_heartbeats
+
+EPISODE = 0.6                # seconds the busy node's executor is blocked at a time
+TOPIC = "/test/heartbeats"
+
+
+def test_a_busy_node_beats_after_every_job(ros_context):
+    sender = rclpy.create_node("busy", context=ros_context)
+    send_heartbeats(sender, TOPIC, "/busy/evaluate_episode", lambda: 1)
+    sender.create_timer(0.05, lambda: time.sleep(EPISODE))
+    listener = rclpy.create_node("listener", context=ros_context)
+    heard = []
+    listener.create_subscription(Heartbeat, TOPIC, lambda msg: heard.append(time.monotonic()), topics.HEARTBEAT_QOS)
+    busy, idle = SingleThreadedExecutor(context=ros_context), SingleThreadedExecutor(context=ros_context)
+    busy.add_node(sender)
+    idle.add_node(listener)
+    threading.Thread(target=idle.spin, daemon=True).start()
+    try:
+        end = time.monotonic() + 12 * EPISODE
+        while time.monotonic() < end:
+            busy.spin_once(timeout_sec=0.1)
+    finally:
+        busy.shutdown()
+        idle.shutdown()
+    assert len(heard) >= 5
+    assert max(np.diff(heard + [end])) < 2 * EPISODE + topics.HEARTBEAT_PERIOD
