@@ -143,7 +143,7 @@ def test_play_republishes_with_the_recorded_qos(runs, ros_context, executor):
     got = {topics.RUN: [], topics.GENERATION: []}
     node.create_subscription(Run, topics.RUN, got[topics.RUN].append, topics.RUN_QOS)
     node.create_subscription(Generation, topics.GENERATION, got[topics.GENERATION].append, topics.GENERATION_QOS)
-    player = start([executable("vsr-replay"), "play", str(runs / "a" / "bag"), "--rate", "50",
+    player = start([executable("vsr-replay"), "play", str(runs / "a" / "bag"), "--rate", "50", "--delay", "3",
                     "--topics", topics.RUN, topics.GENERATION])
     deadline = time.monotonic() + 120
     while len(got[topics.GENERATION]) < 2 and time.monotonic() < deadline:

@@ -18,7 +18,7 @@ from pathlib import Path
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from vsr_msgs.msg import GenerationStats, LearningResult, Run
+from vsr_msgs.msg import GenerationStats, LearningResult, Run, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter, adapted_qos, message_type, qos_dict
 from vsr_msgs_py.spin import run
@@ -45,6 +45,7 @@ class Recorder(Node):
         self.config = None                          # the recorded run's Run message, once heard
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
+        self.finished = False                       # its status of all jobs done recorded
         self.seen: set[str] = set()                 # topics subscribed to, or refused
         self.dirty = False
         self.create_timer(DISCOVERY_PERIOD, self.discover)
@@ -76,21 +77,24 @@ class Recorder(Node):
             self.bag.flush()
         else:
             self.dirty = True
-        if self.only and topic in (topics.RUN, topics.RESULTS, topics.GENERATION_STATS):
+        if self.only and topic in (topics.RUN, topics.RESULTS, topics.GENERATION_STATS, topics.STATUS):
             self.follow(topic, data)
 
     def follow(self, topic: str, data: bytes) -> None:
-        """Close once the run's end is recorded: its last generation's figures and every
-        robot of it (the results may come after the figures, on their own topic)."""
+        """Close once the run's end is recorded: its last generation's figures, every robot
+        of it and the status of all jobs done (each topic comes in its own order)."""
         if topic == topics.RUN:
             self.config = deserialize_message(data, Run)
         elif topic == topics.RESULTS:
             msg = deserialize_message(data, LearningResult)
             self.robots.setdefault(msg.generation, set()).add(msg.robot)
+        elif topic == topics.STATUS:
+            msg = deserialize_message(data, RunStatus)
+            self.finished |= msg.jobs_done == msg.jobs_total
         else:
             self.figures.add(deserialize_message(data, GenerationStats).generation)
         last = self.config.gens - 1 if self.config else None
-        if last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
+        if self.finished and last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
             self.get_logger().info(f"run {self.only} is recorded to its end")
             self.context.try_shutdown()
 

@@ -18,6 +18,7 @@ from vsr_learner.job import LearningJob, episode_task
 from vsr_sim.episode import Arena
 
 MAX_PAUSE = 5.0              # seconds: a longer pause in a recording (a resumed run's downtime) is played as this
+ACK_TIMEOUT = 5.0            # seconds play waits, at its end, for subscribers to take what it published
 
 
 def replay_robot(options) -> int:
@@ -46,6 +47,7 @@ def replay_robot(options) -> int:
 
 def play(options) -> int:
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
 
     from vsr_msgs_py.bag import adapted_qos, check, messages, message_type
@@ -59,6 +61,7 @@ def play(options) -> int:
     node = rclpy.create_node("replay")
     publishers = {name: node.create_publisher(message_type(info.topics[name][0]), name, adapted_qos(info.qos[name]))
                   for name in wanted}
+    time.sleep(options.delay)                       # as ros2 bag play --delay: subscribers discover us
     count, started, first, previous = 0, time.monotonic(), None, None
     try:
         for topic, _, data, log_time in messages(options.bag, topics=wanted):
@@ -71,6 +74,8 @@ def play(options) -> int:
                 time.sleep(delay)
             publishers[topic].publish(data)
             count += 1
+        for publisher in publishers.values():      # latched messages reach the subscribers before we go
+            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         print(f"published {count} messages on {len(publishers)} topics in {time.monotonic() - started:.1f} s")
     except (KeyboardInterrupt, ExternalShutdownException):
         print(f"interrupted after {count} messages", file=sys.stderr)
@@ -89,6 +94,9 @@ def main(argv=None) -> int:
     player.add_argument("bag", type=Path)
     player.add_argument("--rate", type=float, default=1.0, help="speed factor of the recorded timing (default 1)")
     player.add_argument("--topics", nargs="+", help="only these topics (default: all)")
+    player.add_argument("--delay", type=float, default=1.0,
+                        help="seconds to wait before the first message, for subscribers to discover the player "
+                             "(default 1)")
     robot = commands.add_parser("robot", help="re-simulate one robot and check its q")
     robot.add_argument("bag", type=Path)
     robot.add_argument("--generation", type=int, help="generation, from 0")
