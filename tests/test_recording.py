@@ -121,7 +121,7 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
     recovered = run("vsr-bag", "recover", out / "bag")
     assert "recovered" in recovered.stdout
     messages = read_with_rosbags(out / "bag")
-    assert messages == [] or len(messages) == len(read_with_mcap(out / "bag"))
+    assert len(messages) == len(read_with_mcap(out / "bag"))
     assert len([m for t, m in messages if t == topics.RESULTS]) >= 4      # generation 0 and one of 1
 
     resumed = run("vsr-launch", "--resume", out, "--workers", "2")

@@ -19,10 +19,9 @@ def summary(name: str, log: RunLog) -> RunSummary:
     last = log.last_complete()
     if last < 0:
         raise ValueError(f"{name}: no generation is complete")
-    stats = [log.stats[g] for g in range(last + 1)]
-    best = max(stats, key=lambda s: (s.best_q, -s.generation))
-    return RunSummary(name, log.config.task, log.config.strategy, log.config.seed, best.best_q,
-                      log.bodies[best.generation][best.best_robot], stats)
+    generation, robot = log.best
+    return RunSummary(name, log.config.task, log.config.strategy, log.config.seed, log.stats[generation].best_q,
+                      log.bodies[generation][robot], [log.stats[g] for g in range(last + 1)])
 
 
 def main(argv=None) -> int:
