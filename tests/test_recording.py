@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from PIL import Image
@@ -101,6 +102,16 @@ def test_analyze_two_runs(runs, tmp_path):
     assert "## steps" in (out / "summary.md").read_text()
 
 
+def flushed(bag, topic):
+    """How many messages of the topic the recorder has made safe, by its metadata.yaml."""
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    except FileNotFoundError:
+        return 0
+    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"] or []}
+    return counts.get(topic, 0)
+
+
 @pytest.mark.slow
 def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_domain):
     reference = tmp_path / "reference"
@@ -113,6 +124,9 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
         if line.startswith("generation 2/3, jobs 4/9"):
             break
         assert time.monotonic() < deadline and launcher.poll() is None, "the run did not get there"
+    while flushed(out / "bag", topics.RESULTS) < 4:     # the status can reach us before the recorder has it
+        assert time.monotonic() < deadline, "the recorder did not flush the fourth result"
+        time.sleep(0.05)
     for pid in processes_on_domain(ros_domain):
         os.kill(pid, signal.SIGKILL)      # the whole system at once, recorder too
     launcher.wait(timeout=60)
