@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vsr_learner.archive import Archive
+from vsr_learner.archive import Archive, NotYet
 from vsr_learner.strategies import Teacher, choose
 from vsr_sim import body as vbody
 from vsr_sim.seeding import stream
@@ -64,8 +64,16 @@ def test_bad_requests_are_named():
         archive.open_generation(0, 6)
     with pytest.raises(ValueError, match="generation 0 has no teachers"):
         archive.initial_samples(3, "best-one", 0, 0, BODY, None, 8)
-    with pytest.raises(ValueError, match="generation 1 does not exist"):
+    with pytest.raises(NotYet, match="generation 1 does not exist yet"):
         archive.initial_samples(3, "best-one", 2, 0, BODY, None, 8)
+    archive.open_generation(1, 2)
+    with pytest.raises(NotYet, match="generation 1 is not complete: 0 of 2"):
+        archive.initial_samples(3, "best-one", 2, 0, BODY, None, 8)
+    archive.open_generation(2, 2)
+    archive.drop_before(1)
+    with pytest.raises(ValueError, match=r"generation 0 does not exist \(any more\)") as raised:
+        archive.initial_samples(3, "best-one", 1, 0, BODY, None, 8)
+    assert not isinstance(raised.value, NotYet)
 
 
 def test_drop_before_forgets_old_generations():

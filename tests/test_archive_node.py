@@ -51,7 +51,7 @@ def test_archive_node(ros_context, executor):
         executor.add_node(node)
         generations = node.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
         results = node.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS)
-        node.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(Run(run="run-b", gens=1))
+        run_pub = node.create_publisher(Run, topics.RUN, topics.RUN_QOS)
         get_teachers = node.create_client(GetTeachers, topics.GET_TEACHERS)
         get_status = node.create_client(ArchiveStatus, topics.ARCHIVE_STATUS)
         assert get_teachers.wait_for_service(timeout_sec=60) and get_status.wait_for_service(timeout_sec=60)
@@ -64,7 +64,8 @@ def test_archive_node(ros_context, executor):
         generations.publish(Generation(run=RUN, generation=0, bodies=[body_to_msg(b) for b in BODIES],
                                        parents=[-1] * SIZE))
         wait_for(executor, get_status, {(RUN, 0): (2, SIZE)})
-        assert not call(executor, get_teachers, teachers_request("best-one")).success   # incomplete
+        incomplete = call(executor, get_teachers, teachers_request("best-one"))
+        assert not incomplete.success and incomplete.retry and "not complete" in incomplete.message
         for result in RESULTS[2:] + RESULTS[:1]:         # robot 0 twice: stored once
             results.publish(result_to_msg(result, RUN))
         # Another run on the same domain, of one generation: forgotten once it is learned.
@@ -72,6 +73,7 @@ def test_archive_node(ros_context, executor):
                                        parents=[-1] * SIZE))
         for result in RESULTS:
             results.publish(result_to_msg(LearningResult(0, result.robot, 1 - result.X, -result.q), "run-b"))
+        run_pub.publish(Run(run="run-b", gens=1))        # its settings last: the topics keep no order
         wait_for(executor, get_status, {(RUN, 0): (SIZE, SIZE)})
 
         reference = Archive()
@@ -87,14 +89,16 @@ def test_archive_node(ros_context, executor):
             assert all(math.isnan(s.q) for s in answer.samples)
 
         broken = body_to_msg(np.zeros((5, 5), int))
-        for req, problem in [(teachers_request("individual"), "takes no teachers"),
-                             (teachers_request("best-one", generation=5), "generation 4 does not exist"),
-                             (teachers_request("best-one", generation=0), "generation 0 has no teachers"),
-                             (teachers_request("best-one", run="run-c"), "nothing is known of run 'run-c'"),
-                             (teachers_request("parent", parent=17), "parent 17"),
-                             (teachers_request("similar-one", body=broken), "empty")]:
+        for req, problem, retry in [
+                (teachers_request("individual"), "takes no teachers", False),
+                (teachers_request("best-one", generation=5), "generation 4 does not exist yet", True),
+                (teachers_request("best-one", generation=0), "generation 0 has no teachers", False),
+                (teachers_request("best-one", run="run-c"), "nothing is known of run 'run-c'", True),
+                (teachers_request("best-one", run="run-b"), "run 'run-b' has ended", False),
+                (teachers_request("parent", parent=17), "parent 17", False),
+                (teachers_request("similar-one", body=broken), "empty", False)]:
             answer = call(executor, get_teachers, req)
-            assert not answer.success and problem in answer.message, answer.message
+            assert not answer.success and problem in answer.message and answer.retry == retry, answer.message
         assert call(executor, get_teachers, teachers_request("best-many")).success     # still serving
 
         # Only the generations new robots can inherit from are kept: the newest two.
@@ -102,6 +106,8 @@ def test_archive_node(ros_context, executor):
             generations.publish(Generation(run=RUN, generation=generation, bodies=[body_to_msg(b) for b in BODIES],
                                            parents=[0] * SIZE))
         wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE)})
+        dropped = call(executor, get_teachers, teachers_request("best-one", generation=1))
+        assert not dropped.success and not dropped.retry and "generation 0 does not exist (any more)" in dropped.message
     finally:
         assert stop(archive) == 0
     log = archive.stdout.read()

@@ -1,4 +1,5 @@
 """The install layout: what `ros2 run`, ament_index and Python see in the venv prefix."""
+import ast
 import importlib
 import importlib.metadata
 import os
@@ -52,3 +53,15 @@ def test_ros2_run_finds_and_runs_executable(package, exe, script):
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith(f"usage: {script}"), result.stdout
     assert os.access(os.path.join(sys.prefix, "bin", script), os.X_OK)
+
+
+def test_the_launch_file_uses_what_our_packages_have():
+    # launch is not on PyPI, so the file cannot run here; what it takes from us must exist.
+    path = os.path.join(get_package_share_directory("vsr_evolution"), "launch", "evolution.launch.py")
+    with open(path) as f:
+        tree = ast.parse(f.read())
+    ours = [node for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module.startswith("vsr_")]
+    assert ours
+    for node in ours:
+        module = importlib.import_module(node.module)
+        assert all(hasattr(module, alias.name) for alias in node.names), ast.unparse(node)

@@ -12,8 +12,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from vsr_msgs.msg import Body, Heartbeat, Task
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields, run_fields, run_to_msg,
-                                 result_to_msg, samples_from_msgs, task_fields, task_to_msg)
+from vsr_msgs_py.convert import (body_from_msg, body_to_msg, leading_fields, parameters_from_msg, result_fields,
+                                 run_fields, run_to_msg, result_to_msg, samples_from_msgs, task_fields, task_to_msg)
 from vsr_evolution.run import RunConfig
 from vsr_learner.job import LearningResult
 from vsr_sim import body as vbody
@@ -137,3 +137,18 @@ def test_bad_samples_are_named():
     msg.samples = []
     with pytest.raises(ValueError, match="has no samples"):
         result_fields(msg)
+
+
+@pytest.mark.parametrize("run_id", ["", "a", "ab", "abc", "abcd", "0123456789abcdef0123456789abcdef"])
+def test_leading_fields_are_read_without_decoding(run_id):
+    from rclpy.serialization import serialize_message
+    from vsr_msgs.msg import GenerationStats, LearningResult, RunStatus, Sample
+
+    result = LearningResult(run=run_id, generation=7, robot=199, teachers=[3, 4],
+                            samples=[Sample(parameters=[0.5] * 301, q=1.0)])
+    assert leading_fields(serialize_message(result), 2) == (run_id, 7, 199)
+    status = RunStatus(run=run_id, generation=2, generations=50, jobs_done=4001, jobs_total=10000, best_q=3.0)
+    assert leading_fields(serialize_message(status), 4) == (run_id, 2, 50, 4001, 10000)
+    assert leading_fields(serialize_message(GenerationStats(run=run_id, generation=49, best_q=1.5)), 1) == (run_id, 49)
+    with pytest.raises(ValueError, match="not a serialized message that starts with a run id"):
+        leading_fields(b"\x00\x01\x00\x00\xff\xff\x00\x00", 2)

@@ -63,6 +63,8 @@ def test_params_file_runs_the_system_like_vsr_evolve(tmp_path):
     (RUN_YAML.replace("pop:", "popp:"), "unknown parameter 'popp'"),
     (RUN_YAML.replace("manager:", "learner:"), "not a parameters file of the manager"),
     (RUN_YAML.replace("pop: 2", "pop: 0"), "pop must be a positive integer"),
+    (RUN_YAML.replace("pop: 2", "pop: many"), "parameter pop must be of type int, got 'many'"),
+    (RUN_YAML + "    run_id: abc\n", "run_id is the manager's own"),
     ("manager: [", "cannot read the params file"),
 ])
 def test_bad_params_file_is_named(tmp_path, text, problem):
@@ -75,7 +77,7 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
 
 @pytest.mark.parametrize("args,problem", [
     (["-p", "pop:=0"], "pop must be a positive integer"),
-    (["-p", "popp:=3"], "unknown parameter popp"),
+    (["-p", "popp:=3"], "unknown parameter 'popp'"),
     (["-p", "pop:=many"], "parameter pop must be of type int"),
     (["-p", "strategy:=best-two"], "unknown strategy 'best-two'"),
 ])

@@ -200,3 +200,4 @@ def test_bad_bags_are_named(tmp_path, damage, problem, on_resume):
         result = run(*command, ok=False)
         assert result.returncode in (1, 2) and expected in result.stderr, (command, result.stderr)
         assert "Traceback" not in result.stderr
+

@@ -15,6 +15,7 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from vsr_evolution.launch_cli import default_slots
 from vsr_evolution.run import RunConfig
 
 END_GRACE = 10.0             # seconds the recorder has, after the manager exits, to record the run's end
@@ -30,7 +31,7 @@ def _nodes(context):
     parameters["out"] = value("out")
     parameters["run_id"] = uuid.uuid4().hex
     learners, workers = int(value("learners")), int(value("workers"))
-    slots = -(-max(parameters["pop"], 2 * workers) // learners)      # as vsr-launch
+    slots = default_slots(parameters["pop"], learners, workers)
     manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters])
     recorder = Node(package="vsr_evolution", executable="recorder", name="recorder",
                     arguments=["--out", os.path.join(parameters["out"], "bag"), "--run", parameters["run_id"]])

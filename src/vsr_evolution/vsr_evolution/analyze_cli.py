@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     runs, seen = [], set()
     try:
         for bag in options.bags:
-            logs = read_runs(bag)
+            logs = read_runs(bag, results="none")
             for run_id, log in logs.items():
                 if run_id in seen:
                     print(f"{bag}: run {run_id} is in an earlier bag too; counted once", file=sys.stderr)

@@ -12,11 +12,11 @@ import time
 from datetime import timedelta
 from pathlib import Path
 
-import yaml
 from tqdm import tqdm
 
 from vsr_evolution.records import write_generations, write_result
 from vsr_evolution.run import RunConfig, evolve
+from vsr_evolution.settings import config_of, read_params_file
 from vsr_learner.job import run_job
 from vsr_learner.strategies import STRATEGIES
 from vsr_sim.tasks import TASKS
@@ -61,32 +61,15 @@ def run_parser(prog: str, description: str) -> argparse.ArgumentParser:
     return parser
 
 
-def params_file_arguments(parser: argparse.ArgumentParser, path: Path) -> list[str]:
-    """The command-line options a manager parameters file stands for."""
+def params_file_defaults(parser: argparse.ArgumentParser, path: Path) -> dict:
+    """The option defaults a manager parameters file gives (the command line wins)."""
     try:
-        document = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as error:
-        parser.error(f"cannot read the params file {path}: {error}")
-    nodes = [value for key, value in (document or {}).items() if key in ("manager", "/manager", "/**")] \
-        if isinstance(document, dict) else []
-    if len(nodes) != 1 or not isinstance(nodes[0], dict) or not isinstance(nodes[0].get("ros__parameters"), dict):
-        parser.error(f"{path} is not a parameters file of the manager: expected 'manager: ros__parameters: "
-                     f"{{...}}' (or '/**:')")
-    known = [f.name for f in dataclasses.fields(RunConfig)] + ["out"]
-    options = {action.dest: action for action in parser._actions if action.dest in known}
-    args = []
-    for name, value in nodes[0]["ros__parameters"].items():
-        action = options.get(name)
-        if action is None:
-            parser.error(f"{path}: unknown parameter {name!r}; known are {', '.join(known)}"
-                         + (" (a run goes on with vsr-launch --resume)" if name in ("resume", "run_id") else ""))
-        if isinstance(action, argparse._StoreTrueAction):
-            if not isinstance(value, bool):
-                parser.error(f"{path}: {name} must be true or false, got {value!r}")
-            args += [action.option_strings[0]] if value else []
-        else:
-            args += [action.option_strings[0], str(value)]
-    return args
+        values = read_params_file(path)
+    except ValueError as error:
+        parser.error(str(error))
+    for name in sorted(values.keys() & {"run_id", "resume"}):
+        parser.error(f"{path}: {name} is the manager's own; a run goes on with vsr-launch --resume")
+    return {name: Path(value) if name == "out" else value for name, value in values.items()}
 
 
 def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse.Namespace, RunConfig]:
@@ -94,7 +77,8 @@ def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse
     argv = sys.argv[1:] if argv is None else list(argv)
     options = parser.parse_args(argv)
     if options.params_file:
-        options = parser.parse_args(params_file_arguments(parser, options.params_file) + argv)
+        parser.set_defaults(**params_file_defaults(parser, options.params_file))
+        options = parser.parse_args(argv)
     if options.out is None:
         parser.error("--out is required (on the command line or as 'out' in the params file)")
     return options, config_from(parser, options)
@@ -103,7 +87,7 @@ def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse
 def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) -> RunConfig:
     """The RunConfig of parsed options; a bad value ends the program with its message."""
     try:
-        return RunConfig(**{f.name: getattr(options, f.name) for f in dataclasses.fields(RunConfig)})
+        return config_of(vars(options))
     except ValueError as error:
         parser.error(str(error))
 

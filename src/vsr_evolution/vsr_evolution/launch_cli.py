@@ -2,8 +2,9 @@
 the manager, L learners and W simulation workers, each in its own process. It shows one
 live progress line from /vsr/status and, at the end of the run or on Ctrl-C, stops
 every process it started. The run's messages are recorded into OUT/bag (a rosbag2 bag),
-from which `vsr-launch --resume OUT` goes on with a run that was stopped or killed. More learners and workers can join from other hosts on the same
-ROS_DOMAIN_ID (`ros2 run vsr_learner learner`, `ros2 run vsr_sim worker`).
+from which `vsr-launch --resume OUT` goes on with a run that was stopped or killed.
+More learners and workers can join from other hosts on the same ROS_DOMAIN_ID
+(`ros2 run vsr_learner learner`, `ros2 run vsr_sim worker`).
 """
 import dataclasses
 import os
@@ -61,16 +62,23 @@ def resumed(parser, options) -> tuple[RunConfig, str]:
     bag = options.resume / BAG
     try:
         try:
-            log = read_run(bag, results=False)
+            log = read_run(bag, results="none")
         except IncompleteBag:
             info = recover(bag)
             print(f"{bag} was not closed (the run was killed): recovered, {info.message_count} messages saved")
-            log = read_run(bag, results=False)
+            log = read_run(bag, results="none")
     except ValueError as error:
         parser.error(f"cannot resume from {options.resume}: {error}")
     print(f"resuming run {log.run}: {len(log.stats)} of {log.config.gens} generations finished in its bag")
     options.out = options.resume
     return log.config, log.run
+
+
+def default_slots(pop: int, learners: int, workers: int) -> int:
+    """Bodies each learner learns at once: BO is sequential per body, so every body of a
+    generation is in flight, and at least two per worker, so workers stay busy to the
+    end of each generation."""
+    return -(-max(pop, 2 * workers) // learners)
 
 
 def progress(status: RunStatus) -> str:
@@ -117,7 +125,7 @@ def main(argv=None) -> int:
                          f"or choose another --out")
     if options.learners < 1 or options.workers < 1:
         parser.error("--learners and --workers must be >= 1")
-    slots = options.slots or -(-max(config.pop, 2 * options.workers) // options.learners)
+    slots = options.slots or default_slots(config.pop, options.learners, options.workers)
     options.out.mkdir(parents=True, exist_ok=True)
     log = open(options.out / "nodes.log", "a" if options.resume else "w")
 

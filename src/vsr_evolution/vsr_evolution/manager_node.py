@@ -31,6 +31,7 @@ from rclpy.node import Node
 from vsr_evolution.records import write_generations, write_result
 from vsr_evolution.run import RunConfig, evolve
 from vsr_evolution.runlog import RunLog, read_run
+from vsr_evolution.settings import config_of, settings
 from vsr_learner.job import LearningResult
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunStatus
@@ -39,30 +40,8 @@ from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields, result_t
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 
-# The manager's parameters besides RunConfig's fields, with their defaults.
-EXTRA = {"out": "runs/manager", "run_id": "", "resume": ""}
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
-
-
-def settings(given: dict) -> dict:
-    """Every manager parameter from the ones `given` (name -> value), defaults for the
-    rest; ValueError naming an unknown parameter, a value of the wrong type, or a
-    setting RunConfig refuses. An int is taken where a float is due (il_sigma:=0)."""
-    defaults = {f.name: f.default for f in dataclasses.fields(RunConfig)} | EXTRA
-    unknown = sorted(set(given) - set(defaults) - ROS_OWN)
-    if unknown:
-        raise ValueError(f"unknown parameter {', '.join(unknown)}; the manager's are {', '.join(defaults)}")
-    values = {}
-    for name, default in defaults.items():
-        value = given.get(name, default)
-        if isinstance(default, float) and type(value) is int:
-            value = float(value)
-        if type(value) is not type(default):
-            raise ValueError(f"parameter {name} must be of type {type(default).__name__}, got {value!r}")
-        values[name] = value
-    RunConfig(**{name: values[name] for name in defaults if name not in EXTRA})
-    return values
 
 
 def resumed(bag: str, given: dict) -> RunLog:
@@ -70,21 +49,21 @@ def resumed(bag: str, given: dict) -> RunLog:
     clash = sorted(set(given) & {f.name for f in dataclasses.fields(RunConfig)})
     if clash:
         raise ValueError(f"a resumed run takes its settings from its bag; do not set {', '.join(clash)}")
-    return read_run(Path(bag), given.get("run_id") or None)
+    return read_run(Path(bag), given.get("run_id") or None, results="resume")
 
 
 class Manager(Node):
     def __init__(self, options):
         super().__init__("manager", automatically_declare_parameters_from_overrides=True)
         given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
-        values = settings(given)
+        values = settings({name: value for name, value in given.items() if name not in ROS_OWN})
         self.log = resumed(values["resume"], given) if values["resume"] else None
         if self.log:
             values |= self.log.config.as_dict() | {"run_id": self.log.run}
         for name, value in values.items():
             if not self.has_parameter(name):
                 self.declare_parameter(name, value)
-        self.config = RunConfig(**{name: values[name] for name in values if name not in EXTRA})
+        self.config = config_of(values)
         self.out = Path(values["out"])
         self.run_id = values["run_id"] or uuid.uuid4().hex
         self.replayed = 0                      # jobs taken from the bag of a resumed run

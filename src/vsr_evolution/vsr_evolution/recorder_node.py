@@ -11,16 +11,16 @@ recorded. The bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`
 `vsr-replay`, `vsr-analyze` and `vsr-launch --resume` read it.
 """
 import argparse
-import struct
 import time
 from pathlib import Path
 
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from vsr_msgs.msg import GenerationStats, LearningResult, Run, RunStatus
+from vsr_msgs.msg import Run
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter, adapted_qos, message_type, qos_dict
+from vsr_msgs_py.convert import leading_fields
 from vsr_msgs_py.spin import run
 
 PREFIX = "/vsr/"
@@ -30,18 +30,12 @@ FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATIO
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
 
 
-def run_of(data: bytes) -> str:
-    """The run id of a serialized run message: `run` is its first field, a CDR string
-    (after the 4-byte encapsulation header: uint32 length with the NUL, then the bytes)."""
-    (length,) = struct.unpack_from("<I" if data[1] == 1 else ">I", data, 4)
-    return data[8:8 + length - 1].decode()
-
-
 class Recorder(Node):
     def __init__(self, options):
         super().__init__(options.name)
         self.only = options.run
-        self.bag = BagWriter(options.out, append=options.append, custom_data={"run": options.run} if options.run else None)
+        self.bag = BagWriter(options.out, append=options.append,
+                             custom_data={"run": options.run} if options.run else None)
         self.config = None                          # the recorded run's Run message, once heard
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
@@ -50,7 +44,8 @@ class Recorder(Node):
         self.dirty = False
         self.create_timer(DISCOVERY_PERIOD, self.discover)
         self.create_timer(FLUSH_PERIOD, self.flush)
-        self.get_logger().info(f"recording {PREFIX}* into {options.out}" + (f" (run {options.run})" if options.run else ""))
+        self.get_logger().info(f"recording {PREFIX}* into {options.out}"
+                               + (f" (run {options.run})" if options.run else ""))
 
     def discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
@@ -70,7 +65,7 @@ class Recorder(Node):
                                      adapted_qos(offered), raw=True)
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
-        if self.only and topic not in SHARED and run_of(data) != self.only:
+        if self.only and topic not in SHARED and leading_fields(data)[0] != self.only:
             return
         self.bag.write(topic, data, time.time_ns(), info["source_timestamp"])
         if topic in FLUSH_AT_ONCE:
@@ -85,14 +80,14 @@ class Recorder(Node):
         of it and the status of all jobs done (each topic comes in its own order)."""
         if topic == topics.RUN:
             self.config = deserialize_message(data, Run)
-        elif topic == topics.RESULTS:
-            msg = deserialize_message(data, LearningResult)
-            self.robots.setdefault(msg.generation, set()).add(msg.robot)
-        elif topic == topics.STATUS:
-            msg = deserialize_message(data, RunStatus)
-            self.finished |= msg.jobs_done == msg.jobs_total
-        else:
-            self.figures.add(deserialize_message(data, GenerationStats).generation)
+        elif topic == topics.RESULTS:                # run, generation, robot
+            _, generation, robot = leading_fields(data, 2)
+            self.robots.setdefault(generation, set()).add(robot)
+        elif topic == topics.STATUS:                 # run, generation, generations, jobs_done, jobs_total
+            *_, done, total = leading_fields(data, 4)
+            self.finished |= done == total
+        else:                                        # run, generation
+            self.figures.add(leading_fields(data, 1)[1])
         last = self.config.gens - 1 if self.config else None
         if self.finished and last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
             self.get_logger().info(f"run {self.only} is recorded to its end")

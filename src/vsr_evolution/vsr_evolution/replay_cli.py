@@ -22,7 +22,7 @@ ACK_TIMEOUT = 5.0            # seconds play waits, at its end, for subscribers t
 
 
 def replay_robot(options) -> int:
-    log = read_run(options.bag, options.run)
+    log = read_run(options.bag, options.run, results="brains")
     if options.best:                                   # the robot of q*: the best of its generation
         options.generation, options.rank = log.best[0], 0
     elif options.generation is None:

@@ -5,8 +5,14 @@ every generation's bodies (/vsr/generation), every learned robot with all its sa
 (/vsr/results) and every finished generation's figures (/vsr/generation_stats). A
 resumed run republishes what it had: a copy counts once, and a copy that differs from
 the first is an error, since a run's messages are decided by its seed.
+
+The samples are most of a bag (a paper-size run: 10,000 robots of 50 samples of 321
+parameters, 1.3 GB), so a reader keeps only what it needs of them: nothing ("none":
+which robots were learned), every robot's brain ("brains"), the brains and all samples
+from the last complete generation on, which a resumed run inherits from ("resume"), or
+everything ("all").
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -16,11 +22,12 @@ from vsr_evolution.run import GenerationStats, RunConfig
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import check, messages
-from vsr_msgs_py.convert import body_from_msg, result_fields, run_fields
+from vsr_msgs_py.bag import check, messages, type_hash
+from vsr_msgs_py.convert import body_from_msg, leading_fields, result_fields, run_fields
 
 TYPES = {topics.RUN: Run, topics.GENERATION: Generation, topics.RESULTS: ResultMsg,
          topics.GENERATION_STATS: StatsMsg}
+KEPT = ("none", "brains", "resume", "all")       # what a reader keeps of the results
 
 
 @dataclass
@@ -28,13 +35,14 @@ class RunLog:
     run: str
     config: RunConfig
     bodies: dict = field(default_factory=dict)       # generation -> list of 5 x 5 bodies
-    results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult
+    learned: set = field(default_factory=set)        # (generation, robot) of every result
+    results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult, as kept
     teachers: dict = field(default_factory=dict)     # (generation, robot) -> teacher indices
     stats: dict = field(default_factory=dict)        # generation -> GenerationStats
 
     def complete(self, generation: int) -> bool:
         """Every robot of the generation learned, and its figures recorded."""
-        return generation in self.stats and all((generation, i) in self.results for i in range(self.config.pop))
+        return generation in self.stats and all((generation, i) in self.learned for i in range(self.config.pop))
 
     def last_complete(self) -> int:
         """The last generation before which all are complete; -1 if none is."""
@@ -78,33 +86,55 @@ def _same_result(a: LearningResult, b: LearningResult) -> bool:
     return np.array_equal(a.X, b.X) and np.array_equal(a.q, b.q)
 
 
-def read_runs(bag: Path, results: bool = True) -> dict[str, RunLog]:
-    """Every run of a bag by run id (without their results: only what the rest says);
-    ValueError if the bag is not readable or not a run's."""
+def brain_only(result: LearningResult) -> LearningResult:
+    """The result with its brain alone: X is that one row, broadcast (no copy) to the
+    samples' shape, so q, fitness, brain and the number of episodes stay the bag's."""
+    return replace(result, X=np.broadcast_to(result.brain.copy(), result.X.shape))
+
+
+def _store(log: RunLog, msg: ResultMsg, brain: bool) -> None:
+    key = (msg.generation, msg.robot)
+    result = LearningResult(**result_fields(msg))
+    _keep(log.results, key, brain_only(result) if brain else result, _same_result,
+          f"results of robot {msg.robot} of generation {msg.generation}")
+    log.teachers.setdefault(key, list(msg.teachers))
+
+
+def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
+    """Every run of a bag by run id, with what `results` (one of KEPT) says of its
+    results; ValueError if the bag is not readable or not a run's."""
+    if results not in KEPT:
+        raise ValueError(f"results must be one of {', '.join(KEPT)}, got {results!r}")
     info = check(bag)
     if topics.RUN not in info.topics:
         raise ValueError(f"{bag}: no {topics.RUN} topic, so not a bag of a vsr run (topics: "
                          f"{', '.join(sorted(info.topics)) or 'none'})")
+    for topic in TYPES.keys() & info.topics.keys():   # decoded with the installed types: the same ones?
+        kind, recorded = info.topics[topic][0], info.hashes[topic]
+        if recorded and recorded != (installed := type_hash(kind)):
+            raise ValueError(f"{bag}: {topic} was recorded as a {kind} of another definition than the installed "
+                             f"one (type hash {recorded}, installed {installed}); rosbags' AnyReader decodes it "
+                             f"from the bag's own schemas, or install the vsr_msgs it was recorded with")
     runs: dict[str, RunLog] = {}
     for _, _, data, _ in messages(bag, topics=[topics.RUN]):       # the settings first, then the rest streamed
         msg = deserialize_message(data, Run)
         _keep(runs, msg.run, RunLog(msg.run, RunConfig(**run_fields(msg))), lambda a, b: a.config == b.config,
               f"settings of run {msg.run}")
-    wanted = [topics.GENERATION, topics.GENERATION_STATS] + ([topics.RESULTS] if results else [])
-    for topic, _, data, _ in messages(bag, topics=wanted):
-        msg = deserialize_message(data, TYPES[topic])
-        log = runs.get(msg.run)
+    for topic, _, data, _ in messages(bag, topics=[topics.GENERATION, topics.GENERATION_STATS, topics.RESULTS]):
+        run_id, *numbers = leading_fields(data, 2 if topic == topics.RESULTS else 0)
+        log = runs.get(run_id)
         if log is None:
-            raise ValueError(f"{bag}: messages of run {msg.run!r}, whose settings are not in the bag")
+            raise ValueError(f"{bag}: messages of run {run_id!r}, whose settings are not in the bag")
+        if topic == topics.RESULTS:
+            log.learned.add(tuple(numbers))
+            if results in ("brains", "all"):
+                _store(log, deserialize_message(data, ResultMsg), brain=results == "brains")
+            continue
+        msg = deserialize_message(data, TYPES[topic])
         if topic == topics.GENERATION:
             bodies = [body_from_msg(b) for b in msg.bodies]
             _keep(log.bodies, msg.generation, bodies, lambda a, b: all(map(np.array_equal, a, b)),
                   f"bodies of generation {msg.generation}")
-        elif topic == topics.RESULTS:
-            key = (msg.generation, msg.robot)
-            _keep(log.results, key, LearningResult(**result_fields(msg)), _same_result,
-                  f"results of robot {msg.robot} of generation {msg.generation}")
-            log.teachers.setdefault(key, list(msg.teachers))
         else:
             stats = GenerationStats(msg.generation, msg.best_q, msg.median_q, msg.diversity, msg.episodes,
                                     msg.best_robot)
@@ -113,10 +143,15 @@ def read_runs(bag: Path, results: bool = True) -> dict[str, RunLog]:
         missing = sorted(set(log.stats) - set(log.bodies))
         if missing:
             raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
+    if results == "resume":                      # now that the last complete generations are known
+        last = {run_id: log.last_complete() for run_id, log in runs.items()}
+        for _, _, data, _ in messages(bag, topics=[topics.RESULTS]):
+            run_id, generation = leading_fields(data, 1)
+            _store(runs[run_id], deserialize_message(data, ResultMsg), brain=generation < last[run_id])
     return runs
 
 
-def read_run(bag: Path, run: str | None = None, results: bool = True) -> RunLog:
+def read_run(bag: Path, run: str | None = None, results: str = "all") -> RunLog:
     """The one run of a bag (or the run `run` of a bag with several)."""
     runs = read_runs(bag, results)
     if run is not None:

@@ -11,6 +11,11 @@ from vsr_learner.strategies import Teacher, choose
 from vsr_sim.seeding import stream
 
 
+class NotYet(ValueError):
+    """A teacher request that may succeed later: the generation asked for has not
+    reached the archive, or not all of its robots have."""
+
+
 class Archive:
     def __init__(self):
         self._sizes: dict[int, int] = {}                       # generation -> population size
@@ -51,12 +56,15 @@ class Archive:
         return stored == size
 
     def teachers(self, generation: int) -> list[Teacher]:
-        """The learned robots of a complete generation, by index."""
+        """The learned robots of a complete generation, by index; NotYet if it is newer
+        than the ones known or not complete."""
         if generation not in self._sizes:
-            raise ValueError(f"generation {generation} does not exist")
+            if generation > max(self._sizes, default=-1):
+                raise NotYet(f"generation {generation} does not exist yet")
+            raise ValueError(f"generation {generation} does not exist (any more)")
         if not self.complete(generation):
             stored, size = self.counts()[generation]
-            raise ValueError(f"generation {generation} is not complete: {stored} of {size} robots stored")
+            raise NotYet(f"generation {generation} is not complete: {stored} of {size} robots stored")
         return [self._robots[generation][i] for i in range(self._sizes[generation])]
 
     def initial_samples(self, seed: int, strategy: str, generation: int, robot: int, body: np.ndarray,

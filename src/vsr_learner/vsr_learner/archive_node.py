@@ -6,15 +6,15 @@ It learns each generation's bodies from /vsr/generation and every learned robot 
 does, and /vsr/archive/status with what it holds. Everything is kept per run id, so
 runs sharing a ROS domain never inherit from each other; of each run it keeps the
 generations new robots can still inherit from (the newest two), and forgets a run once
-its last generation is learned (it learns the number of generations from /vsr/run). A bad request gets
-success = false and a message; a bad message is logged and dropped; the node keeps
-serving.
+its last generation is learned (it learns the number of generations from /vsr/run).
+A bad request gets success = false and a message, with retry = true if it may succeed
+later; a bad message is logged and dropped; the node keeps serving.
 """
 import argparse
 
 from rclpy.node import Node
 
-from vsr_learner.archive import Archive
+from vsr_learner.archive import Archive, NotYet
 from vsr_learner.job import LearningResult
 from vsr_learner.strategies import SOCIAL, Teacher
 from vsr_msgs.msg import Generation, LearningResult as ResultMsg, Run
@@ -62,6 +62,7 @@ class ArchiveNode(Node):
         super().__init__("archive")
         self.runs: dict[str, RunArchive] = {}
         self.gens: dict[str, int] = {}                   # run id -> its number of generations
+        self.ended: set[str] = set()                     # runs forgotten at their end
         self.create_subscription(Run, topics.RUN, self.on_run, topics.RUN_QOS)
         self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
         self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
@@ -70,34 +71,49 @@ class ArchiveNode(Node):
 
     def on_run(self, msg: Run) -> None:
         self.gens[msg.run] = msg.gens
+        self.forget_if_learned(msg.run)
 
     def on_generation(self, msg: Generation) -> None:
+        if msg.run in self.ended:
+            return                                       # a late copy: no one will inherit from it
         try:
             bodies = [validate(body_from_msg(b)) for b in msg.bodies]
             self.runs.setdefault(msg.run, RunArchive()).open_generation(msg.generation, bodies)
         except ValueError as error:
             self.get_logger().error(f"dropped generation {msg.generation} of run {msg.run!r}: {error}")
+            return
+        self.forget_if_learned(msg.run)
 
     def on_result(self, msg: ResultMsg) -> None:
+        if msg.run in self.ended:
+            return
         try:
-            held = self.runs.setdefault(msg.run, RunArchive())
-            held.store(LearningResult(**result_fields(msg)))
+            self.runs.setdefault(msg.run, RunArchive()).store(LearningResult(**result_fields(msg)))
         except ValueError as error:
             self.get_logger().error(f"dropped result of robot {msg.robot} of generation {msg.generation} "
                                     f"of run {msg.run!r}: {error}")
             return
-        if msg.run in self.gens and held.archive.complete(self.gens[msg.run] - 1):
-            del self.runs[msg.run]                       # no robot will inherit from it any more
-            self.get_logger().info(f"run {msg.run} is learned to its end: forgotten")
+        self.forget_if_learned(msg.run)
+
+    def forget_if_learned(self, run_id: str) -> None:
+        """Forget a run whose last generation is learned: no robot will inherit from it
+        any more. Its settings, generations and results come on three topics, in any order."""
+        held = self.runs.get(run_id)
+        if held and run_id in self.gens and held.archive.complete(self.gens[run_id] - 1):
+            del self.runs[run_id]
+            self.ended.add(run_id)
+            self.get_logger().info(f"run {run_id} is learned to its end: forgotten")
 
     def on_get_teachers(self, request, response):
         try:
             if request.strategy not in SOCIAL:
                 raise ValueError(f"strategy {request.strategy!r} takes no teachers; "
                                  f"choose one of {', '.join(SOCIAL)}")
+            if request.run in self.ended:
+                raise ValueError(f"run {request.run!r} has ended: its last generation is learned")
             if request.run not in self.runs:
-                raise ValueError(f"generation {request.generation - 1} does not exist: "
-                                 f"nothing is known of run {request.run!r}")
+                raise NotYet(f"generation {request.generation - 1} does not exist yet: "
+                             f"nothing is known of run {request.run!r}")
             parent = request.parent if request.parent >= 0 else None
             teachers, samples = self.runs[request.run].archive.initial_samples(
                 request.seed, request.strategy, request.generation, request.robot,
@@ -106,9 +122,10 @@ class ArchiveNode(Node):
             response.teachers = teachers
             response.samples = samples_to_msgs(samples, [float("nan")] * len(samples))
         except ValueError as error:
-            self.get_logger().warning(f"get_teachers for robot {request.robot} of generation "
-                                      f"{request.generation} of run {request.run!r} failed: {error}")
-            response.success, response.message = False, str(error)
+            if not isinstance(error, NotYet):             # a wait at a generation's end is no fault
+                self.get_logger().warning(f"get_teachers for robot {request.robot} of generation "
+                                          f"{request.generation} of run {request.run!r} failed: {error}")
+            response.success, response.retry, response.message = False, isinstance(error, NotYet), str(error)
         return response
 
     def on_status(self, request, response):

@@ -167,7 +167,7 @@ class Learner(Node):
                 answer = await self.archive.call_async(request)
                 if answer.success:
                     return tuple(answer.teachers), tuple(parameters_from_msg(s.parameters) for s in answer.samples)
-                if "not complete" not in answer.message and "does not exist" not in answer.message:
+                if not answer.retry:
                     raise ValueError(f"the archive refused: {answer.message}")
             await self._pause(ARCHIVE_RETRY)
 

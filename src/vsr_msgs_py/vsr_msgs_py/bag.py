@@ -283,6 +283,7 @@ class BagInfo:
     topics: dict[str, tuple[str, int]] = field(default_factory=dict)  # name: (type, count)
     repaired: list[Path] = field(default_factory=list)  # the files recover() rewrote
     qos: dict[str, list] = field(default_factory=dict)  # name: offered QoS (qos_dict()s)
+    hashes: dict[str, str] = field(default_factory=dict)  # name: RIHS01 hash of its type, as recorded
 
     @property
     def duration_ns(self) -> int:
@@ -383,7 +384,7 @@ def _info(directory: Path, files: list[_File], topics: dict[str, _Topic], repair
                    sum(f.count for f in files), min((f.start for f in files), default=NO_TIME),
                    max((f.end for f in files if f.count), default=0),
                    {n: (t.type, t.count) for n, t in topics.items()}, list(repaired),
-                   {n: t.qos for n, t in topics.items()})
+                   {n: t.qos for n, t in topics.items()}, {n: t.hash for n, t in topics.items()})
 
 
 def check(directory, topics: dict[str, str] | None = None) -> BagInfo:

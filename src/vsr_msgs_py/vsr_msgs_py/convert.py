@@ -5,6 +5,8 @@ dependencies must not form a cycle): core objects go in by their attributes, and
 out as numpy arrays or as keyword arguments of the core's constructors. Every
 conversion from a message raises ValueError naming the field that is wrong.
 """
+import struct
+
 import numpy as np
 
 from vsr_msgs.msg import Body, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
@@ -114,3 +116,18 @@ def run_to_msg(run: str, config) -> Run:
 def run_fields(msg: Run) -> dict:
     """Keyword arguments of the core's RunConfig (which checks them)."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name != "run"}
+
+
+def leading_fields(data: bytes, numbers: int = 0) -> tuple:
+    """The run id of a serialized run message and its next `numbers` uint32 fields, read
+    from the CDR bytes without decoding the rest (a result carries every sample). `run`
+    is the first field: after the 4-byte encapsulation header, a uint32 length with the
+    NUL, then the bytes; the uint32s are aligned to 4 from the end of the header.
+    ValueError if the bytes cannot be such a message."""
+    try:
+        order = "<" if data[1] == 1 else ">"
+        (length,) = struct.unpack_from(order + "I", data, 4)
+        after = 4 + -(-(4 + length) // 4) * 4
+        return (data[8:8 + length - 1].decode(), *struct.unpack_from(order + "I" * numbers, data, after))
+    except (IndexError, struct.error, UnicodeDecodeError) as error:
+        raise ValueError(f"not a serialized message that starts with a run id ({error})") from None

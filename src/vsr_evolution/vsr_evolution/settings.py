@@ -1,0 +1,55 @@
+"""A run's settings by name, as the manager's ROS parameters and their parameters file
+give them; vsr-launch and vsr-evolve read that file by the same rule as the manager."""
+import dataclasses
+from pathlib import Path
+
+import yaml
+
+from vsr_evolution.run import RunConfig
+
+# The manager's parameters besides RunConfig's fields, with their defaults.
+EXTRA = {"out": "runs/manager", "run_id": "", "resume": ""}
+DEFAULTS = {f.name: f.default for f in dataclasses.fields(RunConfig)} | EXTRA
+
+
+def typed(name: str, value):
+    """`value` as parameter `name` takes it; ValueError if the name is unknown or the value
+    of another type. An int is taken where a float is due (il_sigma: 0)."""
+    if name not in DEFAULTS:
+        raise ValueError(f"unknown parameter {name!r}; the manager's are {', '.join(DEFAULTS)}")
+    default = DEFAULTS[name]
+    if isinstance(default, float) and type(value) is int:
+        value = float(value)
+    if type(value) is not type(default):
+        raise ValueError(f"parameter {name} must be of type {type(default).__name__}, got {value!r}")
+    return value
+
+
+def settings(given: dict) -> dict:
+    """Every parameter, from the ones `given` and the defaults; ValueError naming an
+    unknown parameter, a value of the wrong type, or a setting RunConfig refuses."""
+    values = DEFAULTS | {name: typed(name, value) for name, value in given.items()}
+    config_of(values)
+    return values
+
+
+def config_of(values: dict) -> RunConfig:
+    return RunConfig(**{f.name: values[f.name] for f in dataclasses.fields(RunConfig)})
+
+
+def read_params_file(path: Path) -> dict:
+    """The manager's parameters in a ROS 2 parameters file (`manager:` or `/**:`, then
+    `ros__parameters:`), each checked by `typed`; ValueError naming what is wrong."""
+    try:
+        document = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise ValueError(f"cannot read the params file {path}: {error}") from None
+    nodes = [value for key, value in document.items() if key in ("manager", "/manager", "/**")] \
+        if isinstance(document, dict) else []
+    if len(nodes) != 1 or not isinstance(nodes[0], dict) or not isinstance(nodes[0].get("ros__parameters"), dict):
+        raise ValueError(f"{path} is not a parameters file of the manager: expected 'manager: ros__parameters: "
+                         f"{{...}}' (or '/**:')")
+    try:
+        return {name: typed(name, value) for name, value in nodes[0]["ros__parameters"].items()}
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
