@@ -108,6 +108,10 @@ def test_archive_node(ros_context, executor):
         wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE)})
         dropped = call(executor, get_teachers, teachers_request("best-one", generation=1))
         assert not dropped.success and not dropped.retry and "generation 0 does not exist (any more)" in dropped.message
+        # An ended run that goes on (resumed, a robot to learn again) is kept again.
+        generations.publish(Generation(run="run-b", generation=0, bodies=[body_to_msg(b) for b in BODIES[::-1]],
+                                       parents=[-1] * SIZE))
+        wait_for(executor, get_status, {(RUN, 1): (0, SIZE), (RUN, 2): (0, SIZE), ("run-b", 0): (0, SIZE)})
     finally:
         assert stop(archive) == 0
     log = archive.stdout.read()

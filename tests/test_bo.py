@@ -35,14 +35,13 @@ def test_kernel_is_fixed_matern_5_2_with_length_scale_10():
     assert gp.kernel_.get_params() == gp.kernel.get_params()    # never refitted
 
 
-def test_suggestion_lies_in_the_box_and_beats_the_candidates():
+def test_suggestion_lies_in_the_box_and_beats_random_search():
     X, y = data(20, 30)
-    rng = np.random.default_rng(2)
-    x = suggest(X, y, SETTINGS, rng)
+    x = suggest(X, y, SETTINGS, np.random.default_rng(2))
     assert x.shape == (30,) and x.min() >= 0.0 and x.max() <= 1.0
     posterior = Posterior(X, y, SETTINGS)
-    candidates = np.random.default_rng(2).random((SETTINGS.candidates, 30))
-    assert posterior.ucb(x, 3.0)[0] >= posterior.ucb_many(candidates, 3.0).max()
+    others = np.random.default_rng(3).random((10 * SETTINGS.candidates, 30))    # ten times its own candidates
+    assert posterior.ucb(x, SETTINGS.kappa)[0] > posterior.ucb_many(others, SETTINGS.kappa).max()
 
 
 def test_repeated_points_do_not_break_the_posterior():

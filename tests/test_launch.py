@@ -75,6 +75,16 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
     assert "Traceback" not in result.stderr
 
 
+def test_params_files_read_numbers_as_ros_does(tmp_path):
+    from vsr_evolution.settings import read_params_file
+    params = tmp_path / "run.yaml"
+    params.write_text(RUN_YAML.replace("il_sigma: 0", "il_sigma: 1e-3"))
+    assert read_params_file(params)["il_sigma"] == 0.001
+    params.write_text(RUN_YAML.replace("pop: 2", "pop: 2e1"))
+    with pytest.raises(ValueError, match="parameter pop must be of type int, got 20.0"):
+        read_params_file(params)
+
+
 @pytest.mark.parametrize("args,problem", [
     (["-p", "pop:=0"], "pop must be a positive integer"),
     (["-p", "popp:=3"], "unknown parameter 'popp'"),

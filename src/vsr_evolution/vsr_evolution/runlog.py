@@ -4,7 +4,8 @@ A bag of the system (vsr-recorder) holds, per run id: the run's settings (/vsr/r
 every generation's bodies (/vsr/generation), every learned robot with all its samples
 (/vsr/results) and every finished generation's figures (/vsr/generation_stats). A
 resumed run republishes what it had: a copy counts once, and a copy that differs from
-the first is an error, since a run's messages are decided by its seed.
+the first in what the reader keeps of it is an error, since a run's messages are
+decided by its seed.
 
 The samples are most of a bag (a paper-size run: 10,000 robots of 50 samples of 321
 parameters, 1.3 GB), so a reader keeps only what it needs of them: nothing ("none":
@@ -111,7 +112,7 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
                          f"{', '.join(sorted(info.topics)) or 'none'})")
     for topic in TYPES.keys() & info.topics.keys():   # decoded with the installed types: the same ones?
         kind, recorded = info.topics[topic][0], info.hashes[topic]
-        if recorded and recorded != (installed := type_hash(kind)):
+        if recorded and (installed := type_hash(kind)) and recorded != installed:
             raise ValueError(f"{bag}: {topic} was recorded as a {kind} of another definition than the installed "
                              f"one (type hash {recorded}, installed {installed}); rosbags' AnyReader decodes it "
                              f"from the bag's own schemas, or install the vsr_msgs it was recorded with")

@@ -1,6 +1,7 @@
 """A run's settings by name, as the manager's ROS parameters and their parameters file
 give them; vsr-launch and vsr-evolve read that file by the same rule as the manager."""
 import dataclasses
+import re
 from pathlib import Path
 
 import yaml
@@ -10,6 +11,14 @@ from vsr_evolution.run import RunConfig
 # The manager's parameters besides RunConfig's fields, with their defaults.
 EXTRA = {"out": "runs/manager", "run_id": "", "resume": ""}
 DEFAULTS = {f.name: f.default for f in dataclasses.fields(RunConfig)} | EXTRA
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML as ROS reads a parameters file: `1e-3` is a float (YAML 1.1 wants `1.0e-3`)."""
+
+
+_Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
+                              list("-+.0123456789"))
 
 
 def typed(name: str, value):
@@ -41,7 +50,7 @@ def read_params_file(path: Path) -> dict:
     """The manager's parameters in a ROS 2 parameters file (`manager:` or `/**:`, then
     `ros__parameters:`), each checked by `typed`; ValueError naming what is wrong."""
     try:
-        document = yaml.safe_load(Path(path).read_text())
+        document = yaml.load(Path(path).read_text(), Loader=_Loader)
     except (OSError, yaml.YAMLError) as error:
         raise ValueError(f"cannot read the params file {path}: {error}") from None
     nodes = [value for key, value in document.items() if key in ("manager", "/manager", "/**")] \

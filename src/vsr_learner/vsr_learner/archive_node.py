@@ -62,7 +62,7 @@ class ArchiveNode(Node):
         super().__init__("archive")
         self.runs: dict[str, RunArchive] = {}
         self.gens: dict[str, int] = {}                   # run id -> its number of generations
-        self.ended: set[str] = set()                     # runs forgotten at their end
+        self.ended: set[str] = set()                     # runs forgotten at their end, until they go on
         self.create_subscription(Run, topics.RUN, self.on_run, topics.RUN_QOS)
         self.create_subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
         self.create_subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
@@ -74,8 +74,7 @@ class ArchiveNode(Node):
         self.forget_if_learned(msg.run)
 
     def on_generation(self, msg: Generation) -> None:
-        if msg.run in self.ended:
-            return                                       # a late copy: no one will inherit from it
+        self.ended.discard(msg.run)                      # a resumed run goes on (a robot to learn again)
         try:
             bodies = [validate(body_from_msg(b)) for b in msg.bodies]
             self.runs.setdefault(msg.run, RunArchive()).open_generation(msg.generation, bodies)
@@ -85,8 +84,7 @@ class ArchiveNode(Node):
         self.forget_if_learned(msg.run)
 
     def on_result(self, msg: ResultMsg) -> None:
-        if msg.run in self.ended:
-            return
+        self.ended.discard(msg.run)
         try:
             self.runs.setdefault(msg.run, RunArchive()).store(LearningResult(**result_fields(msg)))
         except ValueError as error:

@@ -125,7 +125,7 @@ def leading_fields(data: bytes, numbers: int = 0) -> tuple:
     NUL, then the bytes; the uint32s are aligned to 4 from the end of the header.
     ValueError if the bytes cannot be such a message."""
     try:
-        order = "<" if data[1] == 1 else ">"
+        order = "<" if data[1] & 1 else ">"          # the odd encapsulation kinds are little-endian
         (length,) = struct.unpack_from(order + "I", data, 4)
         after = 4 + -(-(4 + length) // 4) * 4
         return (data[8:8 + length - 1].decode(), *struct.unpack_from(order + "I" * numbers, data, after))
