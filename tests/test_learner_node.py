@@ -2,6 +2,7 @@
 as the core learns it; a bad job is aborted with a message and the node keeps serving."""
 import numpy as np
 import rclpy
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from ros_helpers import executable, start, stop
 
@@ -58,6 +59,19 @@ def test_learner_node(ros_context, executor):
         expected = run_job(JOB)
         assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)
         assert np.array_equal(got["X"][0], THETA)
+
+        # A job waiting for its teachers (there is no archive here) can be cancelled.
+        social = job_to_msg(LearningJob(1, 0, BODY, make_task("steps"), seed=5, settings=BOSettings(n_final=3, n_0=1),
+                                        strategy="best-one", parent=0), "learner-test")
+        sent = client.send_goal_async(Learn.Goal(job=social))
+        executor.spin_until_future_complete(sent, timeout_sec=60)
+        handle = sent.result()
+        assert handle.accepted
+        executor.spin_until_future_complete(handle.cancel_goal_async(), timeout_sec=60)
+        result = handle.get_result_async()
+        executor.spin_until_future_complete(result, timeout_sec=60)
+        assert result.done() and result.result().status == GoalStatus.STATUS_CANCELED
+        assert result.result().result.message == "cancelled"
     finally:
         for process in processes:
             assert stop(process) == 0

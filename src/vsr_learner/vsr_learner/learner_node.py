@@ -137,7 +137,11 @@ class Learner(Node):
         run_id = goal_handle.request.job.run
         teachers, initial = (), job.initial
         if job.strategy in SOCIAL and job.generation > 0:
-            teachers, initial = await self._teachers(run_id, job)
+            answer = await self._teachers(run_id, job, goal_handle)
+            if answer is None:
+                goal_handle.canceled()
+                return Learn.Result(message="cancelled")
+            teachers, initial = answer
         run_ = job_learning(job, initial)
         x, index, best = next(run_), 0, -np.inf
         while True:
@@ -158,11 +162,13 @@ class Learner(Node):
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
         return Learn.Result(result=result_to_msg(result, run_id, teachers))
 
-    async def _teachers(self, run_id: str, job: LearningJob):
+    async def _teachers(self, run_id: str, job: LearningJob, goal_handle):
+        """(teachers, samples) from the archive, asked again while it says retry; None if
+        the goal is cancelled meanwhile."""
         request = GetTeachers.Request(run=run_id, seed=job.seed, generation=job.generation, robot=job.robot,
                                       strategy=job.strategy, body=body_to_msg(job.body),
                                       parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0)
-        while True:
+        while not goal_handle.is_cancel_requested:
             if self.archive.service_is_ready():
                 answer = await self.archive.call_async(request)
                 if answer.success:
@@ -170,6 +176,7 @@ class Learner(Node):
                 if not answer.retry:
                     raise ValueError(f"the archive refused: {answer.message}")
             await self._pause(ARCHIVE_RETRY)
+        return None
 
     async def _pause(self, seconds: float) -> None:
         future = Future()
