@@ -43,6 +43,7 @@ def settings(given: dict) -> dict:
 
 
 def config_of(values: dict) -> RunConfig:
+    """The RunConfig of the values named like its fields (the others are not its)."""
     return RunConfig(**{f.name: values[f.name] for f in dataclasses.fields(RunConfig)})
 
 
