@@ -6,28 +6,31 @@ write identical files. Also prints the recorder's own CPU time against the worke
 (what it takes from the episodes, steadier than wall time on a noisy machine) and the
 bag's size per 1,000 episodes. `recording_overhead: X` last: the median wall time with
 the recorder over the median without, minus 1 (medians: one run slowed by the machine
-does not decide it).
+does not decide it). Exits with 1 if the files differ.
 """
 import argparse
-import filecmp
 import os
 import re
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-POP, GENS, EVALS = 10, 2, 5
-RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", str(GENS), "--evals", str(EVALS),
+from throughput import identical, timed   # bench/, the script's folder, is on the path
+from vsr_sim.tasks import make_task
+
+POP, GENS, EVALS, TASK = 10, 2, 5, "steps"
+RUN = ["--task", TASK, "--strategy", "no-bo", "--pop", str(POP), "--gens", str(GENS), "--evals", str(EVALS),
        "--n0", "1", "--seed", "2"]
 ORDER = ("on", "off", "off", "on", "on", "off")
 
 
-def cpu_seconds(log: Path, node: str) -> float:
-    """CPU seconds the nodes named `node...` logged at their exit (summed)."""
-    return sum(float(x) for x in re.findall(rf"\[{node}[^\]]*\]: .*?([0-9.]+) s of CPU", log.read_text()))
+def cpu_seconds(log: Path, node: str, count: int) -> float:
+    """CPU seconds the `count` nodes named `node...` logged at their exit (summed); a missing
+    line would pass for 0 s."""
+    found = re.findall(rf"\[{node}[^\]]*\]: .*?([0-9.]+) s of CPU", log.read_text())
+    assert len(found) == count, f"{log}: {len(found)} CPU lines of {node} nodes, expected {count}"
+    return sum(map(float, found))
 
 
 def main() -> None:
@@ -40,16 +43,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         for i, mode in enumerate(ORDER):
-            start = time.perf_counter()
-            subprocess.run(launch + ["--out", str(out / str(i))] + (["--no-record"] if mode == "off" else []),
-                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            times[mode].append(time.perf_counter() - start)
+            record = ["--no-record"] if mode == "off" else []
+            times[mode].append(timed(launch + ["--out", str(out / str(i))] + record))
             print(f"recorder {mode}: {times[mode][-1]:.1f} s", flush=True)
-        same = all(filecmp.cmp(out / "0" / f, out / str(i) / f, shallow=False)
-                   for f in ("generations.csv", "result.json") for i in range(1, len(ORDER)))
+        same = identical(out, len(ORDER))
         recorded = [i for i, mode in enumerate(ORDER) if mode == "on"]
-        recorder_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "recorder") for i in recorded)
-        worker_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "worker") for i in recorded)
+        recorder_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "recorder", 1) for i in recorded)
+        worker_cpu = sum(cpu_seconds(out / str(i) / "nodes.log", "worker", options.workers) for i in recorded)
         bag_bytes = sum(f.stat().st_size for i in recorded for f in (out / str(i) / "bag").iterdir())
     on, off = statistics.median(times["on"]), statistics.median(times["off"])
     print(f"{episodes} episodes a run, W = {options.workers}, {len(ORDER) // 2} runs each: median recorder on "
@@ -57,8 +57,10 @@ def main() -> None:
     print(f"recorder CPU {recorder_cpu:.2f} s against the workers' {worker_cpu:.1f} s: "
           f"{recorder_cpu / worker_cpu:.4f}")
     print(f"bag size: {bag_bytes / len(recorded) / episodes * 1000 / 1e6:.2f} MB per 1,000 episodes "
-          f"({EVALS} samples of 301 parameters per robot)")
+          f"({EVALS} samples of {make_task(TASK).parameter_count} parameters per robot)")
     print(f"recording_overhead: {on / off - 1:.4f}")
+    if not same:
+        sys.exit("the runs wrote different files: the ratio compares different work")
 
 
 if __name__ == "__main__":

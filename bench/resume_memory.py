@@ -4,7 +4,8 @@ Writes the bag of a run killed after G generations of P robots with 50 samples o
 parameters each (the paper's evals and brain; random numbers, as only sizes matter),
 then reads it as the manager does ("resume": all samples of the last complete
 generation on, the brain of every other robot) and with every sample ("all"), and
-prints the peak of Python and numpy allocations (tracemalloc) and the time of each.
+prints the peak of Python and numpy allocations (tracemalloc) and the time of each
+(a second, untraced read).
 `resume_over_all_memory: X` last.
 """
 import argparse
@@ -48,15 +49,15 @@ def write_bag(path: Path, pop: int, gens: int) -> None:
 
 
 def measure(bag: Path, kept: str) -> tuple[int, float]:
-    """(peak bytes, seconds) of reading the run keeping `kept`."""
+    """(peak bytes, seconds) of reading the run keeping `kept`: two reads, as tracing
+    allocations slows the read several times over."""
     tracemalloc.start()
-    started = time.perf_counter()
-    log = read_run(bag, results=kept)
-    seconds = time.perf_counter() - started
+    read_run(bag, results=kept)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert len(log.learned) == len(log.results)
-    return peak, seconds
+    started = time.perf_counter()
+    read_run(bag, results=kept)
+    return peak, time.perf_counter() - started
 
 
 def main() -> None:

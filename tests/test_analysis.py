@@ -1,5 +1,6 @@
 """vsr_evolution.analysis.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds, best-many clearly best."""
 import csv
+import warnings
 from itertools import combinations
 
 import matplotlib.image
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import mannwhitneyu
 
-from vsr_evolution.analysis import RunSummary, analyze
+from vsr_evolution.analysis import RunSummary, _mean_sd, analyze
 from vsr_evolution.run import GenerationStats
 from vsr_sim.body import active_rate, compactness
 
@@ -28,8 +29,8 @@ def body(rng):
 
 
 def run(task, strategy, seed, gens=GENS):
-    rng = np.random.default_rng([TASKS.index(task) if task in TASKS else 9,
-                                 STRATEGIES.index(strategy) if strategy in STRATEGIES else 9, seed])
+    rng = np.random.default_rng([TASKS.index(task), STRATEGIES.index(strategy) if strategy in STRATEGIES else 9,
+                                 seed])
     best = LEVEL.get(strategy, 60.0) * (1 - np.exp(-np.arange(1, gens + 1) / 2)) \
         + rng.normal(0, 2, gens)
     generations = [GenerationStats(g, float(best[g]), float(best[g] * 0.6), float(10 - g + rng.random()),
@@ -153,6 +154,30 @@ def test_identical_q_star_everywhere_gives_p_one(tmp_path):
         r.q_star = 42.0
     row, = read(analyze(runs, tmp_path)[2])
     assert float(row["p"]) == 1.0 and row["significant"] == "False"
+
+
+def test_unfinished_run_and_unknown_strategy(tmp_path):
+    """A run stopped after 3 generations beside finished ones, and a strategy the project does not know."""
+    parent = [run("simple", "parent", 0), run("simple", "parent", 1), run("simple", "parent", 2, gens=3)]
+    mystery = run("simple", "mystery", 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)   # _mean_sd's NaN SDs are expected, not warned
+        analyze(parent + [mystery], tmp_path)
+    unfinished = {r["name"]: r for r in read(tmp_path / "runs.csv")}["simple_parent_2"]
+    assert (unfinished["generations"], unfinished["episodes"]) == ("3", str(3 * POP_EPISODES))
+    assert len(read(tmp_path / "generations.csv")) == 3 * GENS + 3
+    row, = read(tmp_path / "tests.csv")
+    assert (row["strategy_a"], row["strategy_b"], row["note"]) == ("mystery", "parent", "too few runs")
+    assert "| mystery | 1 |" in (tmp_path / "summary.md").read_text()
+
+    gens, mean, sd = _mean_sd(parent, "best_q")
+    q = [[g.best_q for g in r.generations] for r in parent]
+    np.testing.assert_array_equal(gens, np.arange(GENS))
+    for n in range(GENS):
+        reached = [qs[n] for qs in q if n < len(qs)]       # three runs up to generation 2, then two
+        np.testing.assert_allclose([mean[n], sd[n]], [np.mean(reached), np.std(reached, ddof=1)], rtol=1e-12)
+    gens, mean, sd = _mean_sd([mystery], "best_q")
+    assert np.isnan(sd).all() and mean.tolist() == [g.best_q for g in mystery.generations]
 
 
 def test_output_is_deterministic(runs, out, tmp_path):

@@ -33,27 +33,18 @@ TOPICS = {'/chatter': ('std_msgs/msg/String', [DEFAULT]),
           '/status': ('vsr_msgs/msg/RunStatus', [])}
 
 
-def make(cls, **values):
-    """A message with the given fields (those the installed interface still has)."""
-    msg = cls()
-    for name, value in values.items():
-        if name in cls.get_fields_and_field_types():
-            setattr(msg, name, value)
-    return msg
-
-
 def messages():
     """(topic, message, log time) of a small run, every custom type, nested arrays, a NaN."""
-    bodies = [make(Body, voxels=[(i + k) % 5 for k in range(25)]) for i in range(3)]
-    samples = [make(Sample, parameters=[k / 7 + i for k in range(301)], q=1.5 * i)
+    bodies = [Body(voxels=[(i + k) % 5 for k in range(25)]) for i in range(3)]
+    samples = [Sample(parameters=[k / 7 + i for k in range(301)], q=1.5 * i)
                for i in range(4)]
     return [
         ('/chatter', String(data='hello bag'), 1_000),
-        ('/generation', make(Generation, run='r1', generation=0, bodies=bodies,
+        ('/generation', Generation(run='r1', generation=0, bodies=bodies,
                              parents=[-1, -1, -1]), 2_000),
-        ('/result', make(LearningResult, run='r1', generation=0, robot=2, teachers=[0, 1],
+        ('/result', LearningResult(run='r1', generation=0, robot=2, teachers=[0, 1],
                          samples=samples), 3_000),
-        ('/status', make(RunStatus, run='r1', generation=0, generations=10, jobs_done=1,
+        ('/status', RunStatus(run='r1', generation=0, generations=10, jobs_done=1,
                          jobs_total=30, best_q=float('nan'), median_q=-2.25, q_star=3.5,
                          episodes=2**40, elapsed=12.5, eta=99.0), 4_000),
         ('/chatter', String(data='ünïcode ✓'), 5_000),
@@ -107,12 +98,12 @@ def read_mcap(directory):
 def resumed():
     """A resumed session: new types, one message logged earlier than the one written before."""
     return [
-        ('/run', make(Run, run='r1', task='carry', strategy='best-one', pop=8, gens=10,
+        ('/run', Run(run='r1', task='carry', strategy='best-one', pop=8, gens=10,
                       seed=2**40 + 3, il_sigma=0.1, distance_inputs_always=True), 6_000),
-        ('/stats', make(GenerationStats, run='r1', generation=0, best_q=1.5, median_q=0.5,
+        ('/stats', GenerationStats(run='r1', generation=0, best_q=1.5, median_q=0.5,
                         diversity=0.25, episodes=99, best_robot=3), 7_000),
         ('/chatter', String(data='resumed'), 6_500),
-        ('/status', make(RunStatus, run='r1', generation=1, best_q=1.5, median_q=0.5,
+        ('/status', RunStatus(run='r1', generation=1, best_q=1.5, median_q=0.5,
                          q_star=1.5), 8_000),
     ]
 
@@ -398,10 +389,10 @@ def test_clear_errors(tmp_path):
     with pytest.raises(ValueError, match='no metadata.yaml'):
         bag.check(tmp_path / 'plain')
 
-    good = write_bag(tmp_path / 'good')
-    assert bag.check(good, topics={n: t for n, (t, _) in TOPICS.items()}).message_count == 5
-    with pytest.raises(ValueError, match='not one of our bags'):
-        bag.check(good, topics={'/chatter': 'std_msgs/msg/String'})
+    # Errors are told apart by their kind, never their text: this folder's name holds both
+    # 'truncated' and 'empty .mcap', and recover() must still refuse a foreign file in it.
+    good = write_bag(tmp_path / 'truncated empty .mcap')
+    assert bag.check(good).message_count == 5
 
     meta = (good / 'metadata.yaml').read_text()
     (good / 'metadata.yaml').write_text(meta.replace('storage_identifier: mcap',
@@ -422,10 +413,8 @@ def test_clear_errors(tmp_path):
     with pytest.raises(ValueError, match='vsr-bag recover'):
         bag.messages(good)
     assert bag.recover(good).message_count == 5 and bag.check(good).message_count == 5
-    meta = (good / 'metadata.yaml').read_text()
-    (good / 'metadata.yaml').write_text(meta)
 
-    mcap = good / 'good_0.mcap'
+    mcap = good / f'{good.name}_0.mcap'
     data = mcap.read_bytes()
     mcap.write_bytes(b'')
     with pytest.raises(ValueError, match='empty .mcap'):

@@ -1,5 +1,6 @@
-"""Heartbeats: a node whose executor is busy (a worker in back-to-back episodes) is
-still heard after each job, so it is never taken for gone while it works."""
+"""Heartbeats: a node that just started beats FAST times a period, so work reaches it
+while discovery settles, then once a period; a node whose executor is busy (back-to-back
+jobs) is still heard after each job, so it is never taken for gone while it works."""
 import threading
 import time
 
@@ -9,7 +10,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
-from vsr_msgs_py.heartbeats import send_heartbeats
+from vsr_msgs_py.heartbeats import FAST, send_heartbeats
 
 EPISODE = 0.6                # seconds the busy node's executor is blocked at a time
 TOPIC = "/test/heartbeats"
@@ -35,3 +36,25 @@ def test_a_busy_node_beats_after_every_job(ros_context):
         idle.shutdown()
     assert len(heard) >= 5
     assert max(np.diff(heard + [end])) < 2 * EPISODE + topics.HEARTBEAT_PERIOD
+
+
+def test_a_new_node_beats_fast_in_its_first_period_only(ros_context):
+    listener = rclpy.create_node("listener", context=ros_context)
+    heard = []
+    listener.create_subscription(Heartbeat, TOPIC, lambda msg: heard.append(time.monotonic()), topics.HEARTBEAT_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(listener)
+    sender = rclpy.create_node("new", context=ros_context)
+    executor.add_node(sender)
+    started = time.monotonic()
+    send_heartbeats(sender, TOPIC, "/new/evaluate_episode", lambda: 0)
+    try:
+        while time.monotonic() < started + 4 * topics.HEARTBEAT_PERIOD:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+    first = [t for t in heard if t < started + topics.HEARTBEAT_PERIOD]
+    later = [t for t in heard if t >= started + 1.5 * topics.HEARTBEAT_PERIOD]
+    assert len(first) >= FAST - 2            # the first may go before the listener is matched
+    assert 2 <= len(later) <= 3              # 2.5 periods at one beat a period
+

@@ -152,3 +152,11 @@ def test_leading_fields_are_read_without_decoding(run_id):
     assert leading_fields(serialize_message(GenerationStats(run=run_id, generation=49, best_q=1.5)), 1) == (run_id, 49)
     with pytest.raises(ValueError, match="not a serialized message that starts with a run id"):
         leading_fields(b"\x00\x01\x00\x00\xff\xff\x00\x00", 2)
+
+
+def test_run_is_the_first_field_of_every_run_message():
+    # leading_fields reads it there, in the recorder and the bag readers
+    from vsr_msgs.msg import Generation, GenerationStats, LearningJob, LearningResult, Run, RunStatus
+    for kind in (Run, Generation, GenerationStats, LearningJob, LearningResult, RunStatus):
+        assert next(iter(kind.get_fields_and_field_types())) == "run", kind.__name__
+

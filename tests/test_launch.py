@@ -75,6 +75,13 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
     assert "Traceback" not in result.stderr
 
 
+def test_string_parameters_are_quoted_for_ros():
+    from vsr_evolution.launch_cli import parameter
+    assert parameter("out", Path("2026")) == ["-p", "out:='2026'"]     # else ROS reads an int
+    assert parameter("out", "it's") == ["-p", "out:='it''s'"]
+    assert parameter("catch_per_episode", True) == ["-p", "catch_per_episode:=true"]
+
+
 def test_params_files_read_numbers_as_ros_does(tmp_path):
     from vsr_evolution.settings import read_params_file
     params = tmp_path / "run.yaml"

@@ -10,11 +10,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 from PIL import Image
-from rosbags.highlevel import AnyReader
 from ros_helpers import executable, start
+from test_bag import read_mcap, read_rosbags
 from test_launch import processes_on_domain
 
 from vsr_msgs_py import topics
@@ -40,18 +38,11 @@ def runs(tmp_path_factory):
 
 
 def read_with_rosbags(bag):
-    with AnyReader([bag]) as reader:           # types from the bag's own schemas
-        return [(c.topic, reader.deserialize(data, c.msgtype)) for c, _, data in reader.messages()]
+    return [(topic, msg) for topic, _, msg in read_rosbags(bag)]
 
 
 def read_with_mcap(bag):
-    decoded = []
-    for path in sorted(bag.glob("*.mcap")):
-        with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            assert reader.get_header().profile == "ros2"
-            decoded += [(channel.topic, msg) for _, channel, _, msg in reader.iter_decoded_messages()]
-    return decoded
+    return [(topic, msg) for topic, _, msg in read_mcap(bag)]
 
 
 @pytest.mark.slow
@@ -124,6 +115,8 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
         if line.startswith("generation 2/3, jobs 4/9"):
             break
         assert time.monotonic() < deadline and launcher.poll() is None, "the run did not get there"
+    else:
+        pytest.fail("the launcher ended before generation 2, job 4")
     while flushed(out / "bag", topics.RESULTS) < 4:     # the status can reach us before the recorder has it
         assert time.monotonic() < deadline, "the recorder did not flush the fourth result"
         time.sleep(0.05)

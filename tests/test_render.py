@@ -120,11 +120,26 @@ def test_pixels_robot_above_terrain(steps):
             assert not inside.any()
 
 
-def test_camera_follows_robot(steps):
-    task, trace = steps
+def test_camera_follows_robot():
+    """In every frame the actuator-coloured pixels (the body is left-right symmetric)
+    are centred in the image, while the robot travels far more than the tolerance."""
+    task, trace = episode("steps", seed=0)
+    travel = trace[-1][0][0].mean() - trace[0][0][0].mean()
+    assert abs(travel) > 5                                 # a still camera would lose it
+    actuator = np.array([render.COLOURS[render.H_ACT], render.COLOURS[render.V_ACT]])
     for i, img, view in render.frames(BODY, task, trace, step_every=100, label=False):
-        centre = view.left + img.size[0] / view.scale / 2
-        assert np.isclose(centre, trace[i][0][0].mean())
+        rgb = np.asarray(img).astype(int)
+        drawn = (np.abs(rgb[:, :, None] - actuator).max(axis=3) <= 12).any(axis=2)
+        assert drawn.sum() > 500, f"robot not in frame {i}"
+        column = np.argwhere(drawn)[:, 1].mean()
+        assert abs(column - img.size[0] / 2) < 0.5 * view.scale, f"frame {i}"
+
+
+def test_package_of_unknown_structure_raises(carry):
+    task, trace = carry
+    robot, package = trace[0]
+    with pytest.raises(RuntimeError, match="package"):
+        render.frame_geometry(render.Scene(BODY, task), robot, package[:, :-1])
 
 
 @pytest.mark.skipif(shutil.which("ffmpeg") is not None, reason="ffmpeg is installed")

@@ -98,3 +98,14 @@ def test_a_bag_of_another_interface_version_is_named(tmp_path):
     with pytest.raises(ValueError, match="/vsr/results was recorded as a vsr_msgs/msg/LearningResult of another "
                                          "definition than the installed one"):
         read_runs(bag, results="none")
+
+
+def test_the_best_robot_is_of_a_complete_generation(tmp_path):
+    bag = write_bag(tmp_path / "bag")
+    with BagWriter(bag, append=True) as more:          # figures of generation 2, whose robots are not all in
+        more.add_topic(topics.GENERATION_STATS, "vsr_msgs/msg/GenerationStats")
+        more.write(topics.GENERATION_STATS, serialize_message(
+            GenerationStats(run=RUN, generation=2, best_q=9.0, best_robot=0)), 10**7)
+    log = read_run(bag, results="brains")
+    assert log.best == (0, 0)                         # q 1.0 in generations 0 and 1: the first
+    assert log.robot(log.best[0], 0)[1].generation == 0   # vsr-replay robot --best can take it

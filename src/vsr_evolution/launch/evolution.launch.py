@@ -15,32 +15,50 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vsr_evolution.launch_cli import default_slots
+from vsr_evolution.launch_cli import BAG, default_slots
 from vsr_evolution.run import RunConfig
+from vsr_evolution.settings import config_of, ros_yaml, typed
 
 END_GRACE = 10.0             # seconds the recorder has, after the manager exits, to record the run's end
 
 
 def _nodes(context):
     value = lambda name: LaunchConfiguration(name).perform(context)   # noqa: E731
-    parameters = {}
-    for field in dataclasses.fields(RunConfig):
-        text = value(field.name)
-        parameters[field.name] = text.lower() == "true" if field.type in (bool, "bool") else \
-            type(field.default)(text)
+    # The manager's rule for each setting (a bad one is named here, before anything starts).
+    parameters = {f.name: typed(f.name, ros_yaml(value(f.name))) for f in dataclasses.fields(RunConfig)}
+    config_of(parameters)
     parameters["out"] = value("out")
     parameters["run_id"] = uuid.uuid4().hex
-    learners, workers = int(value("learners")), int(value("workers"))
+    bag = os.path.join(parameters["out"], BAG)
+    if os.path.exists(bag):
+        raise RuntimeError(f"{bag} exists: a run was recorded there; choose another out:=")
+    learners, workers = (ros_yaml(value(name)) for name in ("learners", "workers"))
+    if not all(type(n) is int and n >= 1 for n in (learners, workers)):
+        raise RuntimeError(f"learners:= and workers:= must be integers >= 1, got {learners!r} and {workers!r}")
     slots = default_slots(parameters["pop"], learners, workers)
     manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters])
     recorder = Node(package="vsr_evolution", executable="recorder", name="recorder",
-                    arguments=["--out", os.path.join(parameters["out"], "bag"), "--run", parameters["run_id"]])
-    # The run is over when the recorder has its end, or a little after the manager exits
-    # (done or failed): then the launch ends, and its nodes with it.
-    end = [RegisterEventHandler(OnProcessExit(target_action=recorder, on_exit=[
-               EmitEvent(event=Shutdown(reason="the run is recorded"))])),
-           RegisterEventHandler(OnProcessExit(target_action=manager, on_exit=[TimerAction(period=END_GRACE, actions=[
-               EmitEvent(event=Shutdown(reason="the manager exited"))])]))]
+                    arguments=["--out", bag, "--run", parameters["run_id"]])
+    # As vsr-launch: the run is over when the manager has written its files and the recorder
+    # has the run's end, or END_GRACE after the manager exits; a failed node ends it at once.
+    exited = set()
+
+    def on_exit(who):
+        def handle(event, context):
+            exited.add(who)
+            if context.is_shutdown:                   # ending already: its exit is no news
+                return None
+            if event.returncode != 0:                 # as vsr-launch: a failed node ends the run at once
+                return [EmitEvent(event=Shutdown(reason=f"the {who} failed (exit {event.returncode})"))]
+            if exited == {"manager", "recorder"}:
+                return [EmitEvent(event=Shutdown(reason="the run is done and recorded"))]
+            if who == "manager":
+                return [TimerAction(period=END_GRACE, actions=[EmitEvent(event=Shutdown(
+                    reason="the manager exited; the recorder did not see the run's end"))])]
+            return None
+        return handle
+    end = [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit(who)))
+           for who, node in (("manager", manager), ("recorder", recorder))]
     return ([recorder, Node(package="vsr_learner", executable="archive", name="archive"), manager, *end]
             + [Node(package="vsr_learner", executable="learner", name=f"learner_{i}",
                     arguments=["--name", f"learner_{i}", "--slots", str(slots)]) for i in range(learners)]

@@ -4,8 +4,8 @@ Pure: it takes RunSummary objects (vsr-analyze builds them from bags) and only w
 files, so it can be tested on synthetic runs. Everything is sorted (tasks, strategies, runs) and
 every strategy keeps one colour, so the same runs give the same files.
 """
-import csv
 import re
+import warnings
 from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first
 import numpy as np  # noqa: E402
 from scipy.stats import false_discovery_control, mannwhitneyu  # noqa: E402
 
+from vsr_evolution.records import write_csv  # noqa: E402
 from vsr_learner.strategies import STRATEGIES  # noqa: E402
 from vsr_sim.body import active_rate, compactness, validate  # noqa: E402
 
@@ -42,12 +43,15 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = sorted(runs, key=lambda r: (r.task, r.strategy, r.seed, r.name))
+    by_task = {t: _by_strategy([r for r in runs if r.task == t])
+               for t in sorted({r.task for r in runs})}
     colours = _colours({r.strategy for r in runs})
-    tests = _test_rows(runs)
-    paths = [_write_runs(runs, out / "runs.csv"), _write_generations(runs, out / "generations.csv"),
-             _write_csv(out / "tests.csv", TEST_FIELDS, tests)]
-    for task in sorted({r.task for r in runs}):
-        by_strategy = _by_strategy([r for r in runs if r.task == task])
+    tests = _test_rows(by_task)
+    run_rows = _run_rows(runs)
+    paths = [write_csv(out / "runs.csv", RUN_FIELDS, run_rows),
+             _write_generations(runs, out / "generations.csv"),
+             write_csv(out / "tests.csv", TEST_FIELDS, tests)]
+    for task, by_strategy in by_task.items():
         stem = re.sub(r"[^A-Za-z0-9_-]", "_", task)
         paths += [
             _curve_figure(by_strategy, colours, "best_q", f"{task}: best q per generation",
@@ -55,10 +59,11 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
             _curve_figure(by_strategy, colours, "diversity", f"{task}: population diversity",
                           "mean pairwise dissimilarity", out / f"diversity_{stem}.png"),
             _qstar_figure(by_strategy, colours, task, out / f"qstar_{stem}.png"),
-            _descriptor_figure(by_strategy, colours, task, out / f"descriptors_{stem}.png"),
+            _descriptor_figure([row for row in run_rows if row["task"] == task], colours, task,
+                               out / f"descriptors_{stem}.png"),
         ]
     summary = out / "summary.md"
-    summary.write_text(_summary(runs, tests))
+    summary.write_text(_summary(by_task, tests))
     return paths + [summary]
 
 
@@ -66,24 +71,15 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
 
 RUN_FIELDS = ("name", "task", "strategy", "seed", "q_star", "active_rate", "compactness",
               "generations", "episodes")
-GENERATION_FIELDS = ("name", "task", "strategy", "seed", "generation", "best_q", "median_q",
-                     "diversity")
+# not records.GENERATION_FIELDS: the rows of every run, without episodes
+RUN_GENERATION_FIELDS = ("name", "task", "strategy", "seed", "generation", "best_q", "median_q",
+                         "diversity")
 TEST_FIELDS = ("task", "strategy_a", "strategy_b", "n_a", "n_b", "U", "p", "p_adjusted",
                "significant", "note")
 
 
-def _write_csv(path: Path, fields, rows) -> Path:
-    """Floats as repr (full precision, as the project's own records), None as empty."""
-    def cell(value):
-        return "" if value is None else repr(value) if isinstance(value, float) else value
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(fields)
-        writer.writerows([cell(row[k]) for k in fields] for row in rows)
-    return path
-
-
-def _write_runs(runs, path):
+def _run_rows(runs) -> list[dict]:
+    """The rows of runs.csv; the descriptor figures read their points from them too."""
     rows = []
     for r in runs:
         body = validate(r.best_body)   # a clear error rather than a division by zero
@@ -91,7 +87,7 @@ def _write_runs(runs, path):
                          q_star=float(r.q_star), active_rate=active_rate(body),
                          compactness=compactness(body), generations=len(r.generations),
                          episodes=max((g.episodes for g in r.generations), default=0)))
-    return _write_csv(path, RUN_FIELDS, rows)
+    return rows
 
 
 def _write_generations(runs, path):
@@ -99,7 +95,7 @@ def _write_generations(runs, path):
                  generation=g.generation, best_q=float(g.best_q), median_q=float(g.median_q),
                  diversity=float(g.diversity))
             for r in runs for g in sorted(r.generations, key=lambda g: g.generation)]
-    return _write_csv(path, GENERATION_FIELDS, rows)
+    return write_csv(path, RUN_GENERATION_FIELDS, rows)
 
 
 # --- statistics ---------------------------------------------------------------------
@@ -108,7 +104,7 @@ def _by_strategy(runs) -> dict[str, list[RunSummary]]:
     return {s: [r for r in runs if r.strategy == s] for s in sorted({r.strategy for r in runs})}
 
 
-def _test_rows(runs) -> list[dict]:
+def _test_rows(by_task) -> list[dict]:
     """Two-sided Mann-Whitney U of q* for every pair of strategies of a task, BH per task.
 
     A pair is tested only if both strategies have at least MIN_RUNS runs: scipy would test
@@ -117,9 +113,8 @@ def _test_rows(runs) -> list[dict]:
     the task's BH family. Ties, even all values identical, are left to scipy (p = 1).
     """
     rows = []
-    for task in sorted({r.task for r in runs}):
-        groups = {s: np.array([r.q_star for r in rs], dtype=float)
-                  for s, rs in _by_strategy([r for r in runs if r.task == task]).items()}
+    for task, by_strategy in by_task.items():
+        groups = {s: np.array([r.q_star for r in rs], dtype=float) for s, rs in by_strategy.items()}
         task_rows = []
         for a, b in combinations(groups, 2):
             row = dict(task=task, strategy_a=a, strategy_b=b, n_a=len(groups[a]),
@@ -139,16 +134,15 @@ def _test_rows(runs) -> list[dict]:
     return rows
 
 
-def _summary(runs, tests) -> str:
+def _summary(by_task, tests) -> str:
     """Per task: q* per strategy (runs, median, IQR) and the pairs that differ."""
     lines = ["# Run analysis", ""]
-    if not runs:
+    if not by_task:
         return "\n".join(lines + ["No runs.", ""])
     lines += [f"q*: best quality of a run. Pairwise two-sided Mann-Whitney U, Benjamini-Hochberg "
               f"per task, alpha = {ALPHA}; strategies with fewer than {MIN_RUNS} runs are not "
               f"tested.", ""]
-    for task in sorted({r.task for r in runs}):
-        by_strategy = _by_strategy([r for r in runs if r.task == task])
+    for task, by_strategy in by_task.items():
         medians = {s: float(np.median([r.q_star for r in rs])) for s, rs in by_strategy.items()}
         lines += [f"## {task}", "", "| strategy | runs | median q* | IQR (Q1 - Q3) |",
                   "| --- | --- | --- | --- |"]
@@ -190,18 +184,17 @@ def _colours(strategies) -> dict[str, tuple]:
 
 def _mean_sd(rs, attribute):
     """Per generation number: mean and sample SD over the runs that reached it (runs may
-    differ in length); SD is NaN where only one run contributes, so no band is drawn."""
+    differ in length: padded with NaN); SD is NaN where only one run contributes, so no
+    band is drawn (numpy warns of that; silenced)."""
     gens = sorted({g.generation for r in rs for g in r.generations})
     column = {n: i for i, n in enumerate(gens)}
     values = np.full((len(rs), len(gens)), np.nan)
     for row, r in enumerate(rs):
         for g in r.generations:
             values[row, column[g.generation]] = getattr(g, attribute)
-    count = np.sum(~np.isnan(values), axis=0)
-    mean = np.nansum(values, axis=0) / count
-    squares = np.nansum((values - mean) ** 2, axis=0)
-    sd = np.where(count > 1, np.sqrt(squares / np.maximum(count - 1, 1)), np.nan)
-    return np.array(gens), mean, sd
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.array(gens), np.nanmean(values, axis=0), np.nanstd(values, axis=0, ddof=1)
 
 
 def _save(fig, path: Path) -> Path:
@@ -238,12 +231,12 @@ def _qstar_figure(by_strategy, colours, task, path):
     return _save(fig, path)
 
 
-def _descriptor_figure(by_strategy, colours, task, path):
-    """The best body of every run in descriptor space."""
+def _descriptor_figure(rows, colours, task, path):
+    """The best body of every run (its row of runs.csv) in descriptor space."""
     fig, ax = plt.subplots(figsize=(6, 5))
-    for s, rs in by_strategy.items():
-        bodies = [validate(r.best_body) for r in rs]
-        ax.scatter([active_rate(b) for b in bodies], [compactness(b) for b in bodies],
+    for s in sorted({row["strategy"] for row in rows}):
+        mine = [row for row in rows if row["strategy"] == s]
+        ax.scatter([row["active_rate"] for row in mine], [row["compactness"] for row in mine],
                    color=colours[s], label=s, edgecolor="black", s=30)
     ax.set(title=f"{task}: best bodies", xlabel="rate of active voxels", ylabel="compactness",
            xlim=(-0.05, 1.05), ylim=(0, 1.05))

@@ -36,7 +36,7 @@ from vsr_learner.job import LearningResult
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunStatus
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg
+from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg, stats_to_msg
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 
@@ -67,6 +67,8 @@ class Manager(Node):
         self.out = Path(values["out"])
         self.run_id = values["run_id"] or uuid.uuid4().hex
         self.replayed = 0                      # jobs taken from the bag of a resumed run
+        # Generations before it are replayed silently from the bag: no one inherits from them.
+        self.silent_below = self.log.last_complete() if self.log else 0
         self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(run_to_msg(self.run_id, self.config))
         self.stats_pub = self.create_publisher(GenerationStats, topics.GENERATION_STATS, topics.GENERATION_STATS_QOS)
         self.generation_pub = self.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
@@ -101,22 +103,21 @@ class Manager(Node):
         except Exception as error:              # the run cannot go on: say why and exit non-zero
             self.get_logger().error(f"run failed: {error}")
             self.exit_code = 1
-        for publisher in (self.result_pub, self.stats_pub):
+        for publisher in (self.result_pub, self.stats_pub, self.status_pub):   # the recorder waits for all three
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
         self.context.try_shutdown()
 
     def evaluate(self, jobs):
         generation = jobs[0].generation
         recorded = self.recorded(jobs)
-        if len(recorded) == len(jobs) and generation < self.log.last_complete():
-            self.count(recorded.values(), replayed=True)      # no one inherits from it any more
+        self.count(recorded.values(), replayed=True)
+        if generation < self.silent_below:
             return list(recorded.values())
         self.generation_pub.publish(Generation(
             run=self.run_id, generation=generation, bodies=[body_to_msg(j.body) for j in jobs],
             parents=[-1 if j.parent is None else j.parent for j in jobs]))
         for key, result in recorded.items():                  # the archive needs them again
             self.result_pub.publish(result_to_msg(result, self.run_id, self.log.teachers[key]))
-        self.count(recorded.values(), replayed=True)
         with self.lock:
             self.generation = generation
             self.results = dict(recorded)
@@ -149,18 +150,14 @@ class Manager(Node):
             self.replayed += replayed
 
     def report(self, stats) -> None:
-        """The figures of a finished generation (published, but for those the bag of a
-        resumed run holds already; the last generation's always, as the end of the run
-        the recorder waits for), after the status."""
+        """The figures of a finished generation, after the status (a resumed run publishes
+        again those its bag holds: a reader counts a copy once)."""
         self.stats = stats
         self.q_star = stats.best_q if math.isnan(self.q_star) else max(self.q_star, stats.best_q)
         self.publish_status()
         if self.log and stats.generation in self.log.stats and self.log.stats[stats.generation] != stats:
             raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
-        if not (self.log and stats.generation in self.log.stats) or stats.generation + 1 == self.config.gens:
-            self.stats_pub.publish(GenerationStats(
-                run=self.run_id, generation=stats.generation, best_q=stats.best_q, median_q=stats.median_q,
-                diversity=stats.diversity, episodes=stats.episodes, best_robot=stats.best_robot))
+        self.stats_pub.publish(stats_to_msg(self.run_id, stats))
 
     # The dispatcher, in the executor.
     def tick(self) -> None:

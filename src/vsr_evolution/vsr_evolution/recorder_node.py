@@ -28,6 +28,9 @@ DISCOVERY_PERIOD = 0.5       # seconds between looks for new topics
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
 FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
+# The uint32 fields after `run` that tell a run's end: a result's generation and robot, a
+# status's generation, generations, jobs done and total, the figures' generation.
+FOLLOWED = {topics.RUN: 0, topics.RESULTS: 2, topics.STATUS: 4, topics.GENERATION_STATS: 1}
 
 
 class Recorder(Node):
@@ -65,29 +68,29 @@ class Recorder(Node):
                                      adapted_qos(offered), raw=True)
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
-        if self.only and topic not in SHARED and leading_fields(data)[0] != self.only:
+        fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
+        if fields and fields[0] != self.only:
             return
         self.bag.write(topic, data, time.time_ns(), info["source_timestamp"])
         if topic in FLUSH_AT_ONCE:
             self.bag.flush()
-        else:
-            self.dirty = True
-        if self.only and topic in (topics.RUN, topics.RESULTS, topics.GENERATION_STATS, topics.STATUS):
-            self.follow(topic, data)
+        self.dirty = topic not in FLUSH_AT_ONCE
+        if fields and topic in FOLLOWED:
+            self.follow(topic, data, fields[1:])
 
-    def follow(self, topic: str, data: bytes) -> None:
+    def follow(self, topic: str, data: bytes, numbers: tuple) -> None:
         """Close once the run's end is recorded: its last generation's figures, every robot
         of it and the status of all jobs done (each topic comes in its own order)."""
         if topic == topics.RUN:
             self.config = deserialize_message(data, Run)
-        elif topic == topics.RESULTS:                # run, generation, robot
-            _, generation, robot = leading_fields(data, 2)
+        elif topic == topics.RESULTS:
+            generation, robot = numbers
             self.robots.setdefault(generation, set()).add(robot)
-        elif topic == topics.STATUS:                 # run, generation, generations, jobs_done, jobs_total
-            *_, done, total = leading_fields(data, 4)
+        elif topic == topics.STATUS:
+            *_, done, total = numbers
             self.finished |= done == total
-        else:                                        # run, generation
-            self.figures.add(leading_fields(data, 1)[1])
+        else:
+            self.figures.add(numbers[0])
         last = self.config.gens - 1 if self.config else None
         if self.finished and last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
             self.get_logger().info(f"run {self.only} is recorded to its end")

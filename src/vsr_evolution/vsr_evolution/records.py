@@ -13,12 +13,20 @@ from vsr_evolution.run import GenerationStats, RunResult
 GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes")
 
 
-def write_generations(path: Path, generations: list[GenerationStats]) -> None:
+def write_csv(path: Path, fields, rows) -> Path:
+    """`rows` (mappings) as CSV: floats as repr (full precision), None as empty, "\\n" line ends,
+    so the same rows always give the same bytes. Also vsr-analyze's tables."""
+    def cell(value):
+        return "" if value is None else repr(value) if isinstance(value, float) else value
     with open(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(GENERATION_FIELDS)
-        for g in generations:
-            writer.writerow([g.generation, repr(g.best_q), repr(g.median_q), repr(g.diversity), g.episodes])
+        writer.writerow(fields)
+        writer.writerows([cell(row[k]) for k in fields] for row in rows)
+    return path
+
+
+def write_generations(path: Path, generations: list[GenerationStats]) -> None:
+    write_csv(path, GENERATION_FIELDS, ({k: getattr(g, k) for k in GENERATION_FIELDS} for g in generations))
 
 
 def write_result(path: Path, run: RunResult) -> None:

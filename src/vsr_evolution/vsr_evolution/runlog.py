@@ -69,10 +69,11 @@ class RunLog:
 
     @property
     def best(self) -> tuple[int, int]:
-        """(generation, robot) of the run's q* so far (the first generation reaching it)."""
-        if not self.stats:
-            raise ValueError(f"run {self.run} has no finished generation in the bag")
-        best = max(self.stats.values(), key=lambda s: (s.best_q, -s.generation))
+        """(generation, robot) of the run's q* over its complete generations (the first
+        generation reaching it)."""
+        if self.last_complete() < 0:
+            raise ValueError(f"run {self.run} has no complete generation in the bag")
+        best = max((self.stats[g] for g in range(self.last_complete() + 1)), key=lambda s: (s.best_q, -s.generation))
         return best.generation, best.best_robot
 
 
@@ -137,8 +138,7 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
             _keep(log.bodies, msg.generation, bodies, lambda a, b: all(map(np.array_equal, a, b)),
                   f"bodies of generation {msg.generation}")
         else:
-            stats = GenerationStats(msg.generation, msg.best_q, msg.median_q, msg.diversity, msg.episodes,
-                                    msg.best_robot)
+            stats = GenerationStats(**run_fields(msg))
             _keep(log.stats, msg.generation, stats, lambda a, b: a == b, f"figures of generation {msg.generation}")
     for log in runs.values():
         missing = sorted(set(log.stats) - set(log.bodies))

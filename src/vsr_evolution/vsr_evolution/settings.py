@@ -21,6 +21,11 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(r"^[-+]?(\d+
                               list("-+.0123456789"))
 
 
+def ros_yaml(text: str):
+    """A YAML document (or one value) as ROS reads it."""
+    return yaml.load(text, Loader=_Loader)
+
+
 def typed(name: str, value):
     """`value` as parameter `name` takes it; ValueError if the name is unknown or the value
     of another type. An int is taken where a float is due (il_sigma: 0)."""
@@ -51,7 +56,7 @@ def read_params_file(path: Path) -> dict:
     """The manager's parameters in a ROS 2 parameters file (`manager:` or `/**:`, then
     `ros__parameters:`), each checked by `typed`; ValueError naming what is wrong."""
     try:
-        document = yaml.load(Path(path).read_text(), Loader=_Loader)
+        document = ros_yaml(Path(path).read_text())
     except (OSError, yaml.YAMLError) as error:
         raise ValueError(f"cannot read the params file {path}: {error}") from None
     nodes = [value for key, value in document.items() if key in ("manager", "/manager", "/**")] \

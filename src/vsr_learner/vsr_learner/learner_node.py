@@ -102,6 +102,10 @@ class Workers:
         self.dispatch()
 
 
+class Cancelled(Exception):
+    """The goal was cancelled while its job was learned."""
+
+
 class Learner(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("learner"))
@@ -124,6 +128,9 @@ class Learner(Node):
     async def execute(self, goal_handle):
         try:
             return await self._learn(goal_handle)
+        except Cancelled:
+            goal_handle.canceled()
+            return Learn.Result(message="cancelled")
         except ValueError as error:
             job = goal_handle.request.job
             self.get_logger().error(f"job of robot {job.robot} of generation {job.generation} failed: {error}")
@@ -137,17 +144,12 @@ class Learner(Node):
         run_id = goal_handle.request.job.run
         teachers, initial = (), job.initial
         if job.strategy in SOCIAL and job.generation > 0:
-            answer = await self._teachers(run_id, job, goal_handle)
-            if answer is None:
-                goal_handle.canceled()
-                return Learn.Result(message="cancelled")
-            teachers, initial = answer
+            teachers, initial = await self._teachers(run_id, job, goal_handle)
         run_ = job_learning(job, initial)
         x, index, best = next(run_), 0, -np.inf
         while True:
             if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-                return Learn.Result(message="cancelled")
+                raise Cancelled
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
             q = await self.workers.evaluate(request)
@@ -163,8 +165,8 @@ class Learner(Node):
         return Learn.Result(result=result_to_msg(result, run_id, teachers))
 
     async def _teachers(self, run_id: str, job: LearningJob, goal_handle):
-        """(teachers, samples) from the archive, asked again while it says retry; None if
-        the goal is cancelled meanwhile."""
+        """(teachers, samples) from the archive, asked again while it says retry (or
+        Cancelled, if the goal is meanwhile)."""
         request = GetTeachers.Request(run=run_id, seed=job.seed, generation=job.generation, robot=job.robot,
                                       strategy=job.strategy, body=body_to_msg(job.body),
                                       parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0)
@@ -176,7 +178,7 @@ class Learner(Node):
                 if not answer.retry:
                     raise ValueError(f"the archive refused: {answer.message}")
             await self._pause(ARCHIVE_RETRY)
-        return None
+        raise Cancelled
 
     async def _pause(self, seconds: float) -> None:
         future = Future()

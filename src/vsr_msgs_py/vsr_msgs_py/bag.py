@@ -167,11 +167,8 @@ class BagWriter:
         else:
             try:
                 info, self._files, self._topics = _check(self.directory)
-            except ValueError as err:
-                raise ValueError(f'cannot append to an incomplete bag: {err}' + (
-                    '' if 'vsr-bag recover' in str(err) else
-                    f'; if its writer was killed, `vsr-bag recover {directory}` repairs it')
-                ) from None
+            except IncompleteBag as err:  # its message says what `vsr-bag recover` does
+                raise IncompleteBag(f'cannot append to an incomplete bag: {err}') from None
         custom_data = {**(info.get('custom_data') or {}), **(custom_data or {})}
         self.custom_data = {str(k): str(v) for k, v in custom_data.items()}
         self.ros_distro = info.get('ros_distro') or os.environ.get('ROS_DISTRO') or 'jazzy'
@@ -273,6 +270,10 @@ class IncompleteBag(ValueError):
     """A bag whose writer did not close it (killed): recover() completes it."""
 
 
+class EmptyFile(ValueError):
+    """A storage file of no bytes at all: its writer died before its header."""
+
+
 @dataclass
 class BagInfo:
     directory: Path
@@ -314,7 +315,7 @@ def _summary(path: Path, directory: Path):
     if not path.is_file():
         raise ValueError(f'{directory}: its storage file {path.name} is missing')
     if (size := path.stat().st_size) == 0:
-        raise ValueError(f'{path}: empty .mcap (its writer died before writing anything)')
+        raise EmptyFile(f'{path}: empty .mcap (its writer died before writing anything)')
     with open(path, 'rb') as f:
         try:
             reader = make_reader(f)
@@ -362,15 +363,13 @@ def _scan(directory: Path, names: list[str]) -> tuple[list[_File], dict[str, _To
     return files, topics
 
 
-def _check(directory: Path, expected: dict[str, str] | None = None):
+def _check(directory: Path):
     info = _read_metadata(directory)
     files, topics = _scan(directory, info['names'])
     if {n: t.type for n, t in topics.items()} != {
             n: t['topic_metadata']['type'] for n, t in info['topics'].items()}:
         raise ValueError(f'{directory}: the topics of its mcap files do not match '
                          'metadata.yaml (a foreign mcap?)')
-    if expected is not None and any(expected.get(n) != t.type for n, t in topics.items()):
-        raise ValueError(f'{directory}: not one of our bags, topics {sorted(topics)}')
     if ([(f.path, f.count) for f in files], {n: t.count for n, t in topics.items()}) != (
             info['entries'], {n: t['message_count'] for n, t in info['topics'].items()}):
         raise IncompleteBag(f'{directory}: metadata.yaml counts {info.get("message_count")} '
@@ -387,10 +386,9 @@ def _info(directory: Path, files: list[_File], topics: dict[str, _Topic], repair
                    {n: t.qos for n, t in topics.items()}, {n: t.hash for n, t in topics.items()})
 
 
-def check(directory, topics: dict[str, str] | None = None) -> BagInfo:
-    """Open a bag far enough to be sure it reads; raise ValueError saying what is wrong.
-    topics ({name: type}), if given, is what is expected: other topics make it a foreign bag."""
-    return _info(Path(directory), *_check(Path(directory), topics)[1:])
+def check(directory) -> BagInfo:
+    """Open a bag far enough to be sure it reads; raise ValueError saying what is wrong."""
+    return _info(Path(directory), *_check(Path(directory))[1:])
 
 
 def messages(directory, topics=None):
@@ -416,11 +414,11 @@ def _records(path: Path):
             return  # a truncated (or torn) record: all before it is kept
 
 
-def _repair(directory: Path, name: str, known: dict[str, _Topic]) -> None:
+def _repair(directory: Path, name: str, known: dict[str, _Topic], custom_data, ros_distro: str) -> None:
     """Rewrite a killed writer's mcap from its intact records, then the known topics it lacks."""
     w = BagWriter.__new__(BagWriter)
     w.directory, w.custom_data, w.ros_distro, w._files, w._topics, w._inherited = (
-        directory, {}, 'jazzy', [], {}, set())
+        directory, custom_data or {}, ros_distro, [], {}, set())
     w._open(name, CHUNK_SIZE, recovering=True)
     channels, schemas = {}, {}
     try:
@@ -470,22 +468,21 @@ def recover(directory) -> BagInfo:
     for name in list(names):
         try:
             _summary(directory / name, directory)
-        except ValueError as err:
-            if 'empty .mcap' in str(err) and name == names[-1] != names[0]:
-                (directory / name).unlink()  # a killed append's, dead before its header
-                names.remove(name)
-            elif 'truncated' in str(err):
-                broken.append(name)
-            else:
+        except IncompleteBag:
+            broken.append(name)
+        except EmptyFile:
+            if not name == names[-1] != names[0]:
                 raise
+            (directory / name).unlink()  # an appended file with not even a header: nothing to lose
+            names.remove(name)
     for n, t in _scan(directory, [n for n in names if n not in broken])[1].items():
         k = known.setdefault(n, t)
         k.schema = k.schema or t.schema  # the intact files' schemas: its .msg may be gone
+    distro = info.get('ros_distro') or 'jazzy'
     for name in broken:
-        _repair(directory, name, known)
+        _repair(directory, name, known, info.get('custom_data'), distro)
     files, topics = _scan(directory, names)
-    _write_metadata(directory, _metadata(files, topics, info.get('custom_data'),
-                                         info.get('ros_distro') or 'jazzy'))
+    _write_metadata(directory, _metadata(files, topics, info.get('custom_data'), distro))
     return _info(directory, files, topics, [directory / n for n in broken])
 
 

@@ -9,7 +9,7 @@ import struct
 
 import numpy as np
 
-from vsr_msgs.msg import Body, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
+from vsr_msgs.msg import Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
 
 BODY_SIDE = 5
 
@@ -108,14 +108,25 @@ def job_fields(msg: LearningJobMsg) -> dict:
             "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent)}
 
 
-def run_to_msg(run: str, config) -> Run:
-    """A run's id and its RunConfig (by its fields, which Run repeats) as a message."""
-    return Run(run=run, **{name: getattr(config, name) for name in run_fields(Run())})
+def _with_run(kind, run: str, core):
+    """A message of `kind` that repeats a core object's fields, after the run id."""
+    return kind(run=run, **{name: getattr(core, name) for name in kind.get_fields_and_field_types() if name != "run"})
 
 
-def run_fields(msg: Run) -> dict:
-    """Keyword arguments of the core's RunConfig (which checks them)."""
+def run_fields(msg) -> dict:
+    """A Run's or GenerationStats' fields but the run id: keyword arguments of the core's
+    RunConfig (which checks them) or GenerationStats."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name != "run"}
+
+
+def run_to_msg(run: str, config) -> Run:
+    """A run's id and its RunConfig as a message."""
+    return _with_run(Run, run, config)
+
+
+def stats_to_msg(run: str, stats) -> GenerationStats:
+    """A finished generation's figures (the core's GenerationStats) as a message."""
+    return _with_run(GenerationStats, run, stats)
 
 
 def leading_fields(data: bytes, numbers: int = 0) -> tuple:

@@ -20,16 +20,18 @@ def send_heartbeats(node: Node, topic: str, server: str, load: Callable[[], int]
     often in the first period: a node that just started is heard while discovery settles,
     so work reaches it at once."""
     publisher = node.create_publisher(Heartbeat, topic, topics.HEARTBEAT_QOS)
-    started, last = time.monotonic(), [-math.inf]
+    started = time.monotonic()
 
     def beat():
-        # By the clock, not by counting ticks: a worker's timer misses every tick that
-        # falls in an episode, and must still beat after each one.
-        now = time.monotonic()
-        if now - started < topics.HEARTBEAT_PERIOD or now - last[0] >= 0.9 * topics.HEARTBEAT_PERIOD:
-            last[0] = now
-            publisher.publish(Heartbeat(server=server, load=load()))
-    node.create_timer(topics.HEARTBEAT_PERIOD / FAST, beat, callback_group=group)
+        publisher.publish(Heartbeat(server=server, load=load()))
+
+    def early():
+        if time.monotonic() - started >= topics.HEARTBEAT_PERIOD:
+            fast.cancel()
+        else:
+            beat()
+    node.create_timer(topics.HEARTBEAT_PERIOD, beat, callback_group=group)
+    fast = node.create_timer(topics.HEARTBEAT_PERIOD / FAST, early, callback_group=group)
 
 
 class Servers:

@@ -26,18 +26,28 @@ def _world_path(name: str) -> str:
     return str(resources.files("vsr_sim").joinpath("worlds", name))
 
 
+def world(task: Task) -> EvoWorld:
+    """The task's world without the robot: its terrain and the parts Catch adds.
+
+    Arena simulates it and vsr_sim.render draws it, so the two cannot diverge. (EvoSim
+    orders objects by robot-or-not and name, so adding the robot afterwards is no change.)
+    """
+    evo_world = EvoWorld.from_json(_world_path(task.world_file))
+    for name, file, x, y in task.catch_objects():
+        part = WorldObject.from_json(_world_path(file))
+        part.set_pos(x, y)
+        part.rename(name)
+        evo_world.add_object(part)
+    return evo_world
+
+
 class Arena:
     def __init__(self, body, task: Task):
         self.body = validate(body)
         self.task = task
-        world = EvoWorld.from_json(_world_path(task.world_file))
-        world.add_from_array("robot", self.body, *task.start, connections=get_full_connectivity(self.body))
-        for name, file, x, y in task.catch_objects():
-            part = WorldObject.from_json(_world_path(file))
-            part.set_pos(x, y)
-            part.rename(name)
-            world.add_object(part)
-        self.sim = EvoSim(world)
+        evo_world = world(task)
+        evo_world.add_from_array("robot", self.body, *task.start, connections=get_full_connectivity(self.body))
+        self.sim = EvoSim(evo_world)
         self.observer = Observer(self.body, task.n_inputs, task.distance_inputs)
         self.package = "package" if task.has_package else None
         actuators = np.flatnonzero(np.isin(self.body, ACTUATORS))

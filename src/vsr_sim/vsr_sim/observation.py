@@ -8,7 +8,7 @@ corners to the nearest package point mass (per axis); then the time signal step 
 """
 import numpy as np
 
-from vsr_sim.body import ACTUATORS, EMPTY, SIZE
+from vsr_sim.body import ACTUATORS, EMPTY
 
 TIME_PERIOD = 25
 
@@ -19,10 +19,13 @@ def corner_points(body: np.ndarray) -> tuple[np.ndarray, int]:
     This is Evolution Gym's own numbering (ObjectCreator::read_object_from_array): cells
     are visited row by row from the top, each cell's corners in the order TL, TR, BL,
     BR, and a corner is shared with the filled cells around it, except where only two
-    diagonal cells meet at it: those keep one point mass each.
+    diagonal cells meet at it: those keep one point mass each. Any shape of array works
+    (top row first), so render can number the package's point masses with it too.
     """
+    rows, cols = body.shape
+
     def filled(r, c):
-        return 0 <= r < SIZE and 0 <= c < SIZE and body[r, c] != EMPTY
+        return 0 <= r < rows and 0 <= c < cols and body[r, c] != EMPTY
 
     points: dict = {}
     corners = []

@@ -18,18 +18,19 @@ several times faster than matplotlib and gives small palette GIFs.
 """
 import shutil
 import subprocess
-import time
-from importlib import resources
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
-from evogym import EvoWorld, WorldObject
+from evogym import WorldObject
+from vsr_sim import episode
+from vsr_sim.body import EMPTY, H_ACT, RIGID, SOFT, V_ACT
 from vsr_sim.observation import corner_points
 
-EMPTY, RIGID, SOFT, H_ACT, V_ACT, FIXED = range(6)
+FIXED = 5                          # Evolution Gym's voxel type of terrain (no body has it)
+FPS = 20
 # Close to Evolution Gym's viewer: rigid near-black, soft grey, H orange, V blue.
 COLOURS = {
     RIGID: (38, 38, 38),
@@ -41,26 +42,6 @@ COLOURS = {
 PACKAGE_TINT = (150, 90, 200)      # objects other than the robot get a violet tint
 EDGE = (20, 20, 20)
 BACKGROUND = (250, 250, 250)
-
-
-def _world_file(name: str) -> str:
-    return str(resources.files("vsr_sim").joinpath("worlds", name))
-
-
-def object_corners(structure: np.ndarray) -> tuple[np.ndarray, int]:
-    """corner_points for a structure of any shape (top row first, fully connected).
-
-    vsr_sim.observation.corner_points is the same rule but bounded to 5 x 5, so the
-    structure is padded into a 5 x 5 box when it fits (package 2 x 3 does); padding empty
-    rows/columns at the bottom/right changes neither the cell order nor the numbering.
-    """
-    structure = np.asarray(structure)
-    rows, cols = structure.shape
-    if rows <= 5 and cols <= 5:
-        box = np.zeros((5, 5), dtype=np.int64)
-        box[:rows, :cols] = structure
-        return corner_points(box)
-    raise ValueError(f"object of shape {structure.shape} is larger than 5 x 5")
 
 
 class Scene:
@@ -78,27 +59,19 @@ class Scene:
                 squares.append((x, y))
                 types.append(int(obj.grid[v.y][v.x]))
 
-        world = EvoWorld.from_json(_world_file(task.world_file))
         self.package_corners = self.package_types = None
-        for name, obj in world.objects.items():
+        for name, obj in episode.world(task).objects.items():    # the world Arena simulates
             if name == "package":
                 self._set_package(obj)
             else:
-                add_static(obj)
-        for name, file, x, y in task.catch_objects():
-            part = WorldObject.from_json(_world_file(file))
-            part.set_pos(x, y)
-            if name == "package":
-                self._set_package(part)
-            else:
-                add_static(part)                            # the pegs are fixed voxels
+                add_static(obj)                             # terrain, and Catch's pegs
         self.squares = np.array(squares, dtype=float).reshape(-1, 2)
         self.square_types = np.array(types, dtype=np.int64)
         self.terrain_top = self.squares[:, 1].max() + 1 if len(self.squares) else 0.0
 
     def _set_package(self, obj: WorldObject):
         structure = np.flipud(np.asarray(obj.grid))        # top row first, like a body
-        self.package_corners, self.package_points = object_corners(structure)
+        self.package_corners, self.package_points = corner_points(structure)
         self.package_types = structure[structure != EMPTY]
 
 
@@ -117,8 +90,10 @@ def frame_geometry(scene: Scene, robot: np.ndarray, package: np.ndarray | None):
     ring = [0, 1, 3, 2]
     quads = robot.T[scene.body_corners[:, ring]]
     pquads = None
-    if package is not None and scene.package_corners is not None \
-            and package.shape[1] == scene.package_points:
+    if package is not None:
+        if scene.package_corners is None or package.shape[1] != scene.package_points:
+            raise RuntimeError("Evolution Gym numbers the package's point masses differently "
+                               "from vsr_sim.observation (or the task's world has no package)")
         pquads = package.T[scene.package_corners[:, ring]]
     return quads, pquads
 
@@ -140,6 +115,10 @@ class View:
         """Image (column, row) of world point (x, y); rows grow downwards."""
         return (x - self.left) * self.scale, (self.top - y) * self.scale
 
+    def pixels(self, points) -> list[tuple[float, float]]:
+        """pixel of every (x, y) in points, for a Pillow polygon."""
+        return [self.pixel(x, y) for x, y in points]
+
 
 def frames(body, task, trace, step_every: int = 5, width: float = 20.0,
            height: float | None = None, scale: int = 16, label: bool = True):
@@ -159,7 +138,6 @@ def frames(body, task, trace, step_every: int = 5, width: float = 20.0,
     if height is None:
         height = max(width * 0.5, top + 1.5 - y_low)
     ss = 2                                              # supersampling factor
-    px = scale * ss
     w_px, h_px = int(round(width * scale)), int(round(height * scale))
     robot_fill = _fill(scene.body_types)
     pkg_fill = None if scene.package_types is None else _fill(scene.package_types, PACKAGE_TINT)
@@ -168,41 +146,36 @@ def frames(body, task, trace, step_every: int = 5, width: float = 20.0,
     for i in index:
         robot, package = trace[i]
         left = camera_x(trace, i) - width / 2
-        def to_px(xy):
-            return [(float((x - left) * px), float((y_low + height - y) * px)) for x, y in xy]
+        view = View(left, y_low + height, float(scale))
+        fine = View(view.left, view.top, view.scale * ss)   # the supersampled canvas
         img = Image.new("RGB", (w_px * ss, h_px * ss), BACKGROUND)
         draw = ImageDraw.Draw(img)
         # Evolution Gym also has an implicit, infinite floor at y = 0 (bodies that walk
         # off the end of the terrain rest on it): a thin line.
-        (_, floor_v), = to_px([(0.0, 0.0)])
+        _, floor_v = fine.pixel(0.0, 0.0)
         draw.line([(0, floor_v), (w_px * ss, floor_v)], fill=(170, 160, 150), width=ss)
         visible = (scene.squares[:, 0] >= left - 1) & (scene.squares[:, 0] <= left + width)
         for (x, y), colour in zip(scene.squares[visible], np.array(terrain_fill)[visible] if len(terrain_fill) else []):
-            draw.polygon(to_px(unit + (x, y)), fill=tuple(int(c) for c in colour),
+            draw.polygon(fine.pixels(unit + (x, y)), fill=tuple(int(c) for c in colour),
                          outline=(90, 84, 78), width=1)
         quads, pquads = frame_geometry(scene, robot, package)
         if pquads is not None:
             for q, colour in zip(pquads, pkg_fill):
-                draw.polygon(to_px(q), fill=colour, outline=EDGE, width=ss)
-        elif package is not None:                       # unknown structure: dots
-            for x, y in package.T:
-                (u, v), = to_px([(x, y)])
-                draw.ellipse((u - 2 * ss, v - 2 * ss, u + 2 * ss, v + 2 * ss), fill=PACKAGE_TINT)
+                draw.polygon(fine.pixels(q), fill=colour, outline=EDGE, width=ss)
         for q, colour in zip(quads, robot_fill):
-            draw.polygon(to_px(q), fill=colour, outline=EDGE, width=ss)
+            draw.polygon(fine.pixels(q), fill=colour, outline=EDGE, width=ss)
         img = img.resize((w_px, h_px), Image.LANCZOS)
         if label:
             ImageDraw.Draw(img).text((4, 2), f"{task.name}  step {i}  x {camera_x(trace, i):.2f}",
                                      fill=(0, 0, 0))
-        yield i, img, View(left, y_low + height, float(scale))
+        yield i, img, view
 
 
-def render(body, task, trace, path, fps: int = 20, step_every: int = 5, width: float = 20.0,
-           height: float | None = None, scale: int = 16) -> dict:
+def render(body, task, trace, path, step_every: int = 5, scale: int = 16) -> dict:
     """Draw an episode trace (from Arena.run(..., trace=list)) to `path` (.gif or .mp4).
 
-    One frame per `step_every` sim steps (plus the last); returns
-    {"path", "frames", "seconds", "bytes"}."""
+    One frame per `step_every` sim steps (plus the last), at FPS; returns
+    {"path", "frames", "bytes"}."""
     if not trace:
         raise ValueError("empty trace: pass the list Arena.run(parameters, trace=...) filled")
     path = Path(path)
@@ -213,12 +186,11 @@ def render(body, task, trace, path, fps: int = 20, step_every: int = 5, width: f
     if suffix == ".mp4" and ffmpeg is None:
         raise RuntimeError("writing .mp4 needs the ffmpeg executable on PATH (not found); "
                            "install ffmpeg (e.g. apt-get install ffmpeg) or write a .gif")
-    start = time.perf_counter()
-    images = [img for _, img, _ in frames(body, task, trace, step_every, width, height, scale)]
+    images = [img for _, img, _ in frames(body, task, trace, step_every, scale=scale)]
     if suffix == ".gif":
         # One shared adaptive palette keeps GIFs small and stops colours flickering.
-        # Built from up to 8 frames spread over the episode, so an object visible only in
-        # some frames (a thrown package) still gets its own colours.
+        # Built from every (n // 8)-th frame (8 to 15 of them, or all n when n < 8), so an
+        # object visible only in some frames (a thrown package) still gets its own colours.
         sample = images[::max(1, len(images) // 8)]
         w, h = images[0].size
         montage = Image.new("RGB", (w, h * len(sample)))
@@ -226,13 +198,13 @@ def render(body, task, trace, path, fps: int = 20, step_every: int = 5, width: f
             montage.paste(im, (0, k * h))
         palette = montage.quantize(colors=48, method=Image.Quantize.MEDIANCUT)
         quant = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
-        quant[0].save(path, save_all=True, append_images=quant[1:], duration=int(round(1000 / fps)),
+        quant[0].save(path, save_all=True, append_images=quant[1:], duration=int(round(1000 / FPS)),
                       loop=0, optimize=False, disposal=1)
     else:
         w, h = images[0].size
         w2, h2 = w - w % 2, h - h % 2                   # yuv420p needs even sizes
         cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{w2}x{h2}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p",
+               "-s", f"{w2}x{h2}", "-r", str(FPS), "-i", "-", "-pix_fmt", "yuv420p",
                "-vcodec", "libx264", str(path)]
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE)
         for im in images:
@@ -240,5 +212,4 @@ def render(body, task, trace, path, fps: int = 20, step_every: int = 5, width: f
         proc.stdin.close()
         if proc.wait() != 0:
             raise RuntimeError(f"ffmpeg failed writing {path}")
-    return {"path": str(path), "frames": len(images), "seconds": time.perf_counter() - start,
-            "bytes": path.stat().st_size}
+    return {"path": str(path), "frames": len(images), "bytes": path.stat().st_size}
