@@ -83,34 +83,83 @@ step_requirements() {
 }
 
 # Evolution Gym 2.0.0 is a source package for Python < 3.11 whose bundled pybind11 2.9
-# does not compile on 3.11: build it once with pybind11 2.13.6's headers, keep the wheel.
-step_evogym() {
-  local tag wheel
+# does not compile on 3.11: build it with pybind11 2.13.6's headers, once, and keep the
+# wheel. Two builds: "upstream" as released, and "patched" with tools/$EVOGYM_PATCH, which
+# integrates only what can move (the same results, bit for bit, several times faster).
+# VSR_EVOGYM picks the one the venv gets; both also go to .venv/evogym/<build>/ for the
+# tests and benches that compare them.
+EVOGYM_PATCH=evogym-fixed-points.patch
+EVOGYM_BUILDS=(patched upstream)
+VSR_EVOGYM=${VSR_EVOGYM:-patched}
+
+# evogym_wheel BUILD: sets $wheel to the cached wheel of BUILD, building it when missing.
+evogym_wheel() {
+  local build=$1 tag dir version=$EVOGYM_VERSION src="$cache/evogym-src"
   tag=$("$venv/bin/python" -c 'import sys; print(f"cp{sys.version_info[0]}{sys.version_info[1]}")')
-  wheel=$(ls "$cache"/wheels/evogym-$EVOGYM_VERSION-$tag-*.whl 2>/dev/null | head -n 1 || true)
-  if [ -z "$wheel" ]; then
-    say "building evogym $EVOGYM_VERSION from source (about a minute, once)"
-    local src="$cache/evogym-src"
-    rm -rf "$src"; mkdir -p "$src" "$cache/wheels"
+  if [ "$build" = patched ]; then
+    version="$EVOGYM_VERSION+fixedpoints.$(sha256sum "tools/$EVOGYM_PATCH" | cut -c1-12)"
+  fi
+  dir="$cache/wheels/evogym-$version"
+  wheel=$(ls "$dir"/evogym-*-$tag-*.whl 2>/dev/null | head -n 1 || true)
+  if [ -n "$wheel" ]; then
+    say "evogym ($build): using cached wheel $wheel"
+    return
+  fi
+  say "building evogym $version ($build) from source (about a minute, once)"
+  if [ ! -f "$src/evogym-$EVOGYM_VERSION.tar.gz" ] || [ ! -f "$src/pybind11-$PYBIND11_VERSION.tar.gz" ]; then
+    rm -rf "$src"; mkdir -p "$src"
     run "evogym download" "check that PyPI is reachable, then: make setup" \
       pip download --no-deps --no-binary :all: --ignore-requires-python -d "$src" \
         "evogym==$EVOGYM_VERSION" "pybind11==$PYBIND11_VERSION"
-    tar -xzf "$src/evogym-$EVOGYM_VERSION.tar.gz" -C "$src"
-    tar -xzf "$src/pybind11-$PYBIND11_VERSION.tar.gz" -C "$src"
-    local headers="$src/evogym-$EVOGYM_VERSION/evogym/simulator/externals/pybind11/include"
-    rm -rf "$headers"
-    cp -r "$src/pybind11-$PYBIND11_VERSION/pybind11/include" "$headers"
-    run "evogym build" "install cmake g++ libglu1-mesa-dev libxrandr-dev libxinerama-dev libxcursor-dev libxi-dev, then: make setup" \
-      pip wheel --no-deps --no-build-isolation --ignore-requires-python -w "$cache/wheels" "$src/evogym-$EVOGYM_VERSION"
-    wheel=$(ls "$cache"/wheels/evogym-$EVOGYM_VERSION-$tag-*.whl | head -n 1)
-    rm -rf "$src"
-    say "evogym compiled: $wheel"
-  else
-    say "evogym: using cached wheel $wheel"
   fi
-  if ! "$venv/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.version('evogym') != '$EVOGYM_VERSION')" 2>/dev/null; then
+  local tree="$src/$build"
+  rm -rf "$tree"; mkdir -p "$tree" "$dir"
+  tar -xzf "$src/evogym-$EVOGYM_VERSION.tar.gz" -C "$tree"
+  tar -xzf "$src/pybind11-$PYBIND11_VERSION.tar.gz" -C "$tree"
+  local sdist="$tree/evogym-$EVOGYM_VERSION"
+  local headers="$sdist/evogym/simulator/externals/pybind11/include"
+  rm -rf "$headers"
+  cp -r "$tree/pybind11-$PYBIND11_VERSION/pybind11/include" "$headers"
+  if [ "$build" = patched ]; then
+    run "evogym patch" "check that tools/$EVOGYM_PATCH applies to evogym $EVOGYM_VERSION" \
+      patch -p1 --no-backup-if-mismatch -d "$sdist" -i "$root/tools/$EVOGYM_PATCH"
+    sed -i "s/^version = \"$EVOGYM_VERSION\"/version = \"$version\"/" "$sdist/pyproject.toml"
+    grep -q "^version = \"$version\"" "$sdist/pyproject.toml" \
+      || fail "evogym patch" "evogym's pyproject.toml no longer has 'version = \"$EVOGYM_VERSION\"': update tools/setup.sh"
+  fi
+  run "evogym build" "install cmake g++ libglu1-mesa-dev libxrandr-dev libxinerama-dev libxcursor-dev libxi-dev, then: make setup" \
+    pip wheel --no-deps --no-build-isolation --ignore-requires-python -w "$dir" "$sdist"
+  wheel=$(ls "$dir"/evogym-*-$tag-*.whl | head -n 1)
+  rm -rf "$tree"
+  say "evogym ($build) compiled: $wheel"
+}
+
+installed_evogym() {
+  "$venv/bin/python" -c "import importlib.metadata as m; print(m.version('evogym'))" 2>/dev/null || true
+}
+
+step_evogym() {
+  case " ${EVOGYM_BUILDS[*]} " in
+    *" $VSR_EVOGYM "*) ;;
+    *) fail "evogym" "set VSR_EVOGYM to one of: ${EVOGYM_BUILDS[*]} (it is '$VSR_EVOGYM')" ;;
+  esac
+  local build version chosen
+  for build in "${EVOGYM_BUILDS[@]}"; do
+    evogym_wheel "$build"
+    version=$(basename "$wheel" | cut -d- -f2)
+    [ "$build" = "$VSR_EVOGYM" ] && chosen=$wheel
+    if [ ! -d "$venv/evogym/$build/evogym-$version.dist-info" ]; then
+      rm -rf "$venv/evogym/$build"
+      run "evogym install" "rm -r .cache/wheels, then: make setup" \
+        pip install --no-deps --ignore-requires-python --target "$venv/evogym/$build" "$wheel"
+    fi
+  done
+  rm -rf "$cache/evogym-src"
+  version=$(basename "$chosen" | cut -d- -f2)
+  if [ "$(installed_evogym)" != "$version" ]; then
+    say "installing evogym $version ($VSR_EVOGYM) into the venv"
     run "evogym install" "rm -r .cache/wheels, then: make setup" \
-      pip install --no-deps --ignore-requires-python -c constraints.txt "$wheel"
+      pip install --no-deps --ignore-requires-python --force-reinstall -c constraints.txt "$chosen"
   fi
 }
 

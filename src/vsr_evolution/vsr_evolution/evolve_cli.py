@@ -1,10 +1,11 @@
 """vsr-evolve: a whole evolution in one process (the reference run), or on a local pool.
 
 Writes generations.csv and result.json (identical for the same command and seed, with
-any --jobs) and run.log (timings and host) into --out.
+any --jobs) and run.log (timings, host and the Evolution Gym build) into --out.
 """
 import argparse
 import dataclasses
+import importlib.metadata
 import multiprocessing
 import platform
 import sys
@@ -105,7 +106,8 @@ def main(argv=None) -> int:
     bar = tqdm(total=total_jobs, unit="robot", desc="learning", file=sys.stderr)
     log = open(options.out / "run.log", "w")
     log.write(f"host {platform.node()}\nstarted {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
-              f"command {' '.join(sys.argv)}\njobs {options.jobs}\n")
+              f"command {' '.join(sys.argv)}\njobs {options.jobs}\n"
+              f"evogym {importlib.metadata.version('evogym')}\n")
     pool = multiprocessing.get_context("spawn").Pool(options.jobs) if options.jobs > 1 else None
 
     def evaluate(jobs):
