@@ -24,6 +24,7 @@ def main() -> None:
         arena.run(x)
     episode = (time.perf_counter() - start) / EPISODES
     settings = BOSettings()
+    suggest(X, y, settings, np.random.default_rng(SUGGESTIONS))    # imports scikit-learn once
     start = time.perf_counter()
     for i in range(SUGGESTIONS):
         suggest(X, y, settings, np.random.default_rng(i))
