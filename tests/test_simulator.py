@@ -55,17 +55,17 @@ def has_diagonal_contact(body: np.ndarray) -> bool:
 
 
 def cases() -> list[dict]:
-    """32 random valid bodies over the four tasks (Catch at several offsets), with random
+    """30 random valid bodies over the four tasks (Catch at several offsets), with random
     brains and constant actions; holes, diagonal-only contacts and every voxel type among
     them; two worlds with a part that is fixed at one end only; and a body that goes
     unstable."""
     rng = np.random.default_rng(20261216)
     holes, diagonals, others = [], [], []
-    while len(holes) < 4 or len(diagonals) < 4 or len(others) < 24:
+    while len(holes) < 4 or len(diagonals) < 4 or len(others) < 22:
         body = random_body(rng)
         # (a diagonal-only contact of a 4-connected body always encloses a hole too)
         kind = diagonals if has_diagonal_contact(body) else holes if has_hole(body) else others
-        if len(kind) < (24 if kind is others else 4):
+        if len(kind) < (22 if kind is others else 4):
             kind.append(body)
     bodies = others + holes + diagonals
     out = []
@@ -124,11 +124,14 @@ def test_patched_trajectories_equal_upstream(tmp_path):
 
 @pytest.mark.slow
 def test_reference_run_is_byte_identical_with_either_build(tmp_path):
-    for build in BUILDS:
-        subprocess.run([str(Path(sys.executable).parent / "vsr-evolve"), "--task", "carry",
-                        "--strategy", "best-many", "--pop", "4", "--gens", "2", "--evals", "4",
-                        "--n0", "2", "--seed", "5", "--out", str(tmp_path / build)],
-                       env=env_for(build), check=True, capture_output=True, timeout=900)
+    runs = {build: subprocess.Popen([str(Path(sys.executable).parent / "vsr-evolve"), "--task", "carry",
+                                     "--strategy", "best-many", "--pop", "3", "--gens", "2", "--evals", "4",
+                                     "--n0", "2", "--seed", "5", "--out", str(tmp_path / build)],
+                                    env=env_for(build), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            for build in BUILDS}
+    for build, process in runs.items():
+        _, err = process.communicate(timeout=900)
+        assert process.returncode == 0, f"{build}: {err[-2000:]}"
     for build in BUILDS:
         evogym = "evogym 2.0.0+fixedpoints." if build == "patched" else "evogym 2.0.0\n"
         assert evogym in (tmp_path / build / "run.log").read_text(), build

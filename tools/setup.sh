@@ -106,6 +106,7 @@ evogym_wheel() {
     return
   fi
   say "building evogym $version ($build) from source (about a minute, once)"
+  [ "$build" = patched ] && rm -rf "$cache/wheels/evogym-$EVOGYM_VERSION+fixedpoints."*   # older patches
   if [ ! -f "$src/evogym-$EVOGYM_VERSION.tar.gz" ] || [ ! -f "$src/pybind11-$PYBIND11_VERSION.tar.gz" ]; then
     rm -rf "$src"; mkdir -p "$src"
     run "evogym download" "check that PyPI is reachable, then: make setup" \
