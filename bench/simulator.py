@@ -20,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vsr_sim.tasks import TASKS
+
 BUILDS = Path(__file__).resolve().parents[1] / ".venv" / "evogym"
-TASKS = ("simple", "steps", "carry", "catch")
 
 
 def worker() -> None:
@@ -46,7 +47,8 @@ def worker() -> None:
 def start(install: Path) -> subprocess.Popen:
     if not (install / "evogym").is_dir():
         sys.exit(f"no evogym in {install}: run make setup")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(install), os.environ.get("PYTHONPATH", "")])}
+    path = filter(None, [str(install), os.environ.get("PYTHONPATH")])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
     return subprocess.Popen([sys.executable, __file__, "--worker"], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True, env=env)
 

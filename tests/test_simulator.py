@@ -13,10 +13,10 @@ import pytest
 
 from vsr_evolution.genotype import random_body
 from vsr_sim.body import ACTUATORS, EMPTY
+from vsr_sim.tasks import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
 BUILDS = {name: ROOT / ".venv" / "evogym" / name for name in ("upstream", "patched")}
-TASKS = ("simple", "steps", "carry", "catch")
 CATCH_OFFSETS = [(-6, 0), (4, 5), (-1, 3), (2, 1)]
 # With the random brain of seed 7 this body folds onto itself: after 181 steps of Simple
 # the simulator reports it unstable.
@@ -27,7 +27,8 @@ UNSTABLE = {"task": "simple", "seed": 7,
 def env_for(build: str) -> dict:
     if not (BUILDS[build] / "evogym").is_dir():
         pytest.fail(f"{BUILDS[build]} is missing: run make setup")
-    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(BUILDS[build]), os.environ.get("PYTHONPATH", "")])}
+    path = filter(None, [str(BUILDS[build]), os.environ.get("PYTHONPATH")])
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(path)}
 
 
 def has_hole(body: np.ndarray) -> bool:
