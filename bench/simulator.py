@@ -28,15 +28,14 @@ BUILDS = Path(__file__).resolve().parents[1] / ".venv" / "evogym"
 def worker() -> None:
     """Runs the episodes read from stdin (JSON lines), answering {cpu, q} for each."""
     from vsr_sim.episode import Arena
-    from vsr_sim.tasks import Task
+    from vsr_sim.tasks import make_task
 
     arenas = {}
     for line in sys.stdin:
         case = json.loads(line)
         key = (case["task"], json.dumps(case["body"]), tuple(case["catch_offset"]))
         if key not in arenas:
-            arenas[key] = Arena(np.array(case["body"]), Task(case["task"], case["task"] in ("carry", "catch"),
-                                                             tuple(case["catch_offset"])))
+            arenas[key] = Arena(np.array(case["body"]), make_task(case["task"], offset=case["catch_offset"]))
         arena = arenas[key]
         x = np.random.default_rng(case["seed"]).random(arena.task.parameter_count)
         start = time.thread_time()

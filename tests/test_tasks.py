@@ -35,6 +35,13 @@ def test_catch_offsets_follow_the_seed():
     assert draws == again
 
 
+def test_catch_offsets_can_be_given():
+    assert make_task("catch", offset=[2, 1]).catch_offset == (2, 1)
+    assert make_task("carry", offset=(0, 0)).distance_inputs
+    with pytest.raises(ValueError, match="catch offset"):
+        make_task("simple", offset=(1, 0))
+
+
 def test_catch_world_places_package_and_pegs_by_offset():
     task = make_task("catch", rng=np.random.default_rng(7))
     ox, oy = task.catch_offset

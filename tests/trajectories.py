@@ -29,9 +29,9 @@ def record(case: dict) -> dict:
     """q and the whole state at every control step of one episode of `case`."""
     from vsr_sim import episode
     from vsr_sim.episode import CONTROL_EVERY, Arena
-    from vsr_sim.tasks import Task
+    from vsr_sim.tasks import make_task
 
-    task = Task(case["task"], case["task"] in ("carry", "catch"), tuple(case.get("catch_offset", (0, 0))))
+    task = make_task(case["task"], offset=case.get("catch_offset"))
     world = episode.world
     if "hanging" in case:
         episode.world = lambda t: _with_hanging(world(t), *case["hanging"])

@@ -63,14 +63,15 @@ class Task:
 
 
 def make_task(name: str, distance_inputs_always: bool = False,
-              rng: np.random.Generator | None = None) -> Task:
+              rng: np.random.Generator | None = None, offset: tuple[int, int] | None = None) -> Task:
     """A task by name. The package-distance inputs are on where there is a package, or
-    everywhere (as zeros) with distance_inputs_always; Catch draws its offsets from rng."""
-    offset = (0, 0)
-    if name == "catch":
+    everywhere (as zeros) with distance_inputs_always; Catch draws its offsets from rng,
+    or takes them as `offset`."""
+    if name == "catch" and offset is None:
         if rng is None:
             raise ValueError("the catch task needs a random generator for its package offsets")
         offset = catch_offset(rng)
+    offset = tuple(offset) if offset is not None else (0, 0)
     return Task(name, distance_inputs_always or name in ("carry", "catch"), offset)
 
 
