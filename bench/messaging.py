@@ -2,7 +2,8 @@
 that cost nothing (a stand-in worker, for this bench only), so the figure is the
 messaging's own limit. Runs the real archive, manager and learner, a No-BO run, and W
 stand-in workers; the rate is taken from the manager's status messages between the
-first and the last finished job. Prints `round_trips_per_s: X` last.
+first and the last finished job. Every message is signed, as in the system (a key is
+made for the bench). Prints `round_trips_per_s: X` last.
 """
 import os
 import subprocess
@@ -13,6 +14,7 @@ import rclpy
 
 from vsr_msgs.msg import RunStatus
 from vsr_msgs_py import topics
+from vsr_msgs_py.signing import ENV, new_key
 
 WORKERS = 2
 POP, GENS, EVALS = 40, 2, 50
@@ -23,16 +25,20 @@ def fake_worker(name: str) -> None:
     from rclpy.node import Node
     from vsr_msgs.srv import EvaluateEpisode
     from vsr_msgs_py.heartbeats import send_heartbeats
+    from vsr_msgs_py.signing import key_of
+    from vsr_msgs_py.trust import Trust
 
     rclpy.init()
     node = Node(name)
+    trust = Trust(node, key_of())
 
     def evaluate(request, response):
+        trust.signed(request, "an episode request")
         response.success, response.q = True, float(sum(request.parameters) / len(request.parameters))
-        return response
+        return trust.sign(response)
 
     node.create_service(EvaluateEpisode, "~/evaluate_episode", evaluate, qos_profile=topics.SERVICE_QOS)
-    send_heartbeats(node, topics.WORKERS, node.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
+    send_heartbeats(node, trust, topics.WORKERS, node.get_fully_qualified_name() + "/evaluate_episode", lambda: 0)
     try:
         rclpy.spin(node)
     except Exception:
@@ -44,6 +50,7 @@ def main() -> None:
     run = ["-p", "task:=steps", "-p", "strategy:=no-bo", "-p", f"pop:={POP}", "-p", f"gens:={GENS}",
            "-p", f"evals:={EVALS}", "-p", "n0:=1", "-p", "seed:=1"]
     with tempfile.TemporaryDirectory() as out:
+        os.environ[ENV] = str(new_key(os.path.join(out, "key")))
         nodes = [subprocess.Popen([os.path.join(bin_dir, "vsr-archive")])]
         nodes += [subprocess.Popen([sys.executable, __file__, "--fake-worker", f"fake_worker_{i}"])
                   for i in range(WORKERS)]

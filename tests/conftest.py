@@ -1,10 +1,18 @@
-"""Test-wide set-up: keep ROS traffic of the tests on this machine, and every test on a
-ROS domain of its own, so that no node or latched message of one test reaches another."""
+"""Test-wide set-up: keep ROS traffic of the tests on this machine, every test on a
+ROS domain of its own, so that no node or latched message of one test reaches another,
+and one deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key()
+signs for the test itself)."""
 import itertools
 import os
 import random
+import tempfile
+from pathlib import Path
 
 import pytest
+
+from vsr_msgs_py.signing import ENV, new_key
+
+os.environ[ENV] = str(new_key(Path(tempfile.mkdtemp(prefix="vsr-test-key-")) / "key"))
 
 # Nodes started by tests (in subprocesses too) discover only peers on this host.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

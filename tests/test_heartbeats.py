@@ -5,12 +5,15 @@ import threading
 import time
 
 import numpy as np
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from ros_helpers import key, signed
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
-from vsr_msgs_py.heartbeats import FAST, send_heartbeats
+from vsr_msgs_py.heartbeats import FAST, Servers, send_heartbeats
+from vsr_msgs_py.trust import Trust
 
 EPISODE = 0.6                # seconds the busy node's executor is blocked at a time
 TOPIC = "/test/heartbeats"
@@ -18,7 +21,7 @@ TOPIC = "/test/heartbeats"
 
 def test_a_busy_node_beats_after_every_job(ros_context):
     sender = rclpy.create_node("busy", context=ros_context)
-    send_heartbeats(sender, TOPIC, "/busy/evaluate_episode", lambda: 1)
+    send_heartbeats(sender, Trust(sender, key()), TOPIC, "/busy/evaluate_episode", lambda: 1)
     sender.create_timer(0.05, lambda: time.sleep(EPISODE))
     listener = rclpy.create_node("listener", context=ros_context)
     heard = []
@@ -47,7 +50,7 @@ def test_a_new_node_beats_fast_in_its_first_period_only(ros_context):
     sender = rclpy.create_node("new", context=ros_context)
     executor.add_node(sender)
     started = time.monotonic()
-    send_heartbeats(sender, TOPIC, "/new/evaluate_episode", lambda: 0)
+    send_heartbeats(sender, Trust(sender, key()), TOPIC, "/new/evaluate_episode", lambda: 0)
     try:
         while time.monotonic() < started + 4 * topics.HEARTBEAT_PERIOD:
             executor.spin_once(timeout_sec=0.05)
@@ -58,3 +61,38 @@ def test_a_new_node_beats_fast_in_its_first_period_only(ros_context):
     assert len(first) >= FAST - 2            # the first may go before the listener is matched
     assert 2 <= len(later) <= 3              # 2.5 periods at one beat a period
 
+
+
+def test_only_signed_heartbeats_of_valid_names_are_heard(ros_context):
+    node = rclpy.create_node("servers", context=ros_context)
+    servers = Servers(node, Trust(node, key()), TOPIC)
+    publisher = node.create_publisher(Heartbeat, TOPIC, topics.HEARTBEAT_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    beats = [Heartbeat(server="/unsigned/learn")] + [signed(Heartbeat(server=name)) for name in (
+        "bad name!", "", "123abc", "/" + "x" * 250, "relative/learn", "/good/learn")]
+    tampered = signed(Heartbeat(server="/tampered/learn"))
+    tampered.load = 3
+    try:
+        deadline = time.monotonic() + 10
+        while "/good/learn" not in servers.alive() and time.monotonic() < deadline:
+            for beat in beats + [tampered]:          # one at a time: best effort keeps 5
+                publisher.publish(beat)
+                executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+    assert servers.alive() == {"/good/learn"}
+
+
+def test_a_replayed_heartbeat_keeps_no_node_alive(ros_context):
+    node = rclpy.create_node("replays", context=ros_context)
+    servers = Servers(node, Trust(node, key()), TOPIC)
+    servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=1))
+    servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=2))
+    for replay in (Heartbeat(server="/a/learn", boot=7, sequence=2), Heartbeat(server="/a/learn", boot=7, sequence=1)):
+        with pytest.raises(ValueError, match="heard before"):
+            servers._heard(replay)
+    servers._heard(Heartbeat(server="/a/learn", boot=8, sequence=1))          # the node started again
+    with pytest.raises(ValueError, match="heard before"):
+        servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=3))      # its old life, replayed
+    assert servers.alive() == {"/a/learn"}

@@ -6,7 +6,7 @@ import textwrap
 import numpy as np
 import pytest
 import rclpy
-from ros_helpers import call, executable, start, stop
+from ros_helpers import call, executable, key, output, signed, start, stop
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from vsr_msgs.msg import Body, Heartbeat, Task
@@ -56,7 +56,7 @@ def test_body_message_crosses_processes(ros_context, executor):
 def request(body, task, parameters):
     req = EvaluateEpisode.Request()
     req.body, req.task, req.parameters = body, task, parameters
-    return req
+    return signed(req)
 
 
 def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, executor):
@@ -74,9 +74,12 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         loads = []
         node.create_subscription(Heartbeat, topics.WORKERS, lambda beat: loads.append(beat.load), topics.HEARTBEAT_QOS)
         answer = call(executor, client, good)
-        assert answer.success and answer.message == "" and answer.q == expected
+        assert answer.success and answer.message == "" and answer.q == expected and key().verify(answer, good)
         assert 1 in loads                 # heard during the episode (a Catch episode lasts seconds)
 
+        tampered = request(body_to_msg(body), task_to_msg(catch), x.tolist())
+        tampered.parameters[0] = 0.5
+        unsigned = EvaluateEpisode.Request(body=body_to_msg(body), task=task_to_msg(catch), parameters=x.tolist())
         bad_body = body_to_msg(body)
         bad_body.voxels[5:10] = 0                          # cuts the body in two
         for req, problem in [
@@ -85,12 +88,14 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
             (request(body_to_msg(body), Task(name="catch", catch_offset_x=9), x.tolist()), "catch offset"),
             (request(body_to_msg(body), task_to_msg(catch), x[:300].tolist()), "length 321"),
             (request(body_to_msg(body), task_to_msg(catch), [math.nan] * 321), "NaN"),
+            (tampered, "not signed"),
+            (unsigned, "not signed"),
         ]:
             answer = call(executor, client, req)
             assert not answer.success and problem in answer.message and math.isnan(answer.q)
         assert call(executor, client, good).q == expected          # still serving
     finally:
-        assert stop(worker) == 0, worker.stdout.read()
+        assert stop(worker) == 0, output(worker)
 
 
 def test_conversions_check_what_a_message_can_hold():

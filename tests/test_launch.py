@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import executable, start
+from ros_helpers import executable, output, start
 
 RUN_YAML = """\
 manager:
@@ -114,7 +114,7 @@ def test_manager_reads_its_params_file(tmp_path):
 @pytest.mark.slow
 def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
     launcher = start([executable("vsr-launch"), "--task", "steps", "--pop", "4", "--gens", "20", "--evals", "4",
-                      "--n0", "2", "--out", str(tmp_path), "--learners", "2", "--workers", "2"])
+                      "--n0", "2", "--out", str(tmp_path), "--learners", "2", "--workers", "2"], pipe=True)
     deadline = time.monotonic() + 300
     for line in launcher.stdout:                   # the first progress line: every node is up and working
         if line.startswith("generation "):
@@ -123,5 +123,5 @@ def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
     assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, manager, 2 + 2
     launcher.send_signal(signal.SIGINT)
     assert launcher.wait(timeout=60) == 130
-    assert "interrupted: stopping the nodes" in launcher.stdout.read()
+    assert "interrupted: stopping the nodes" in output(launcher)
     assert processes_on_domain(ros_domain) == {}

@@ -4,7 +4,7 @@ import numpy as np
 import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
-from ros_helpers import executable, start, stop
+from ros_helpers import executable, key, output, signed, start, stop
 
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, run_job
@@ -20,7 +20,7 @@ JOB = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
 
 
 def learn(executor, client, msg):
-    sent = client.send_goal_async(Learn.Goal(job=msg))
+    sent = client.send_goal_async(Learn.Goal(job=signed(msg)))
     executor.spin_until_future_complete(sent, timeout_sec=60)
     handle = sent.result()
     assert handle is not None and handle.accepted
@@ -32,7 +32,7 @@ def learn(executor, client, msg):
 
 def test_learner_node(ros_context, executor):
     processes = [start([executable("vsr-worker"), "--name", "learner_test_worker"]),
-                 start([executable("vsr-learner"), "--name", "learner_test"])]
+                 start([executable("vsr-learner"), "--name", "learner_test", "--patience", "3"])]
     try:
         node = rclpy.create_node("learn_client", context=ros_context)
         executor.add_node(node)
@@ -54,24 +54,37 @@ def test_learner_node(ros_context, executor):
             answer = learn(executor, client, msg)
             assert not answer.result.samples and problem in answer.message, answer.message
         answer = learn(executor, client, job_to_msg(JOB, "learner-test"))          # still serving
-        assert answer.result.run == "learner-test"
+        assert answer.result.run == "learner-test" and key().verify(answer.result)
         got = result_fields(answer.result)
         expected = run_job(JOB)
         assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)
         assert np.array_equal(got["X"][0], THETA)
 
-        # A job waiting for its teachers (there is no archive here) can be cancelled.
-        social = job_to_msg(LearningJob(1, 0, BODY, make_task("steps"), seed=5, settings=BOSettings(n_final=3, n_0=1),
-                                        strategy="best-one", parent=0), "learner-test")
-        sent = client.send_goal_async(Learn.Goal(job=social))
+        # An unsigned or tampered job is rejected; a cancel is refused (anyone could send one).
+        unsigned = job_to_msg(JOB, "learner-test")
+        tampered = signed(job_to_msg(JOB, "learner-test"))
+        tampered.seed = 6
+        for msg in (unsigned, tampered):
+            sent = client.send_goal_async(Learn.Goal(job=msg))
+            executor.spin_until_future_complete(sent, timeout_sec=60)
+            assert not sent.result().accepted
+        sent = client.send_goal_async(Learn.Goal(job=signed(job_to_msg(JOB, "learner-test"))))
         executor.spin_until_future_complete(sent, timeout_sec=60)
         handle = sent.result()
-        assert handle.accepted
-        executor.spin_until_future_complete(handle.cancel_goal_async(), timeout_sec=60)
+        cancel = handle.cancel_goal_async()
+        executor.spin_until_future_complete(cancel, timeout_sec=60)
+        assert not cancel.result().goals_canceling
         result = handle.get_result_async()
-        executor.spin_until_future_complete(result, timeout_sec=60)
-        assert result.done() and result.result().status == GoalStatus.STATUS_CANCELED
-        assert result.result().result.message == "cancelled"
+        executor.spin_until_future_complete(result, timeout_sec=300)
+        assert result.done() and result.result().status == GoalStatus.STATUS_SUCCEEDED
+
+        # A social job whose teachers never come (there is no archive here) frees its slot.
+        social = job_to_msg(LearningJob(1, 0, BODY, make_task("steps"), seed=5, settings=BOSettings(n_final=3, n_0=1),
+                                        strategy="best-one", parent=0), "unknown-run")
+        answer = learn(executor, client, social)
+        assert not answer.result.samples and "no teachers after 3 s; no archive answered" in answer.message
     finally:
         for process in processes:
-            assert stop(process) == 0
+            assert stop(process) == 0, output(process)
+    assert "refused to cancel a job" in output(processes[1])
+    assert "dropped a learning job: not signed" in output(processes[1])

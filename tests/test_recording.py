@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 from PIL import Image
-from ros_helpers import executable, start
+from ros_helpers import executable, output, start
 from test_bag import read_mcap, read_rosbags
 from test_launch import processes_on_domain
 
@@ -109,7 +109,7 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
     run("vsr-evolve", *SETTINGS[:-2], "--gens", "3", "--strategy", "similar-many", "--seed", "5", "--out", reference)
     out = tmp_path / "killed"
     launcher = start([executable("vsr-launch"), *SETTINGS, "--gens", "3", "--strategy", "similar-many",
-                      "--seed", "5", "--out", str(out)])
+                      "--seed", "5", "--out", str(out)], pipe=True)
     deadline = time.monotonic() + 600
     for line in launcher.stdout:           # killed in generation 2, after a job of it is done
         if line.startswith("generation 2/3, jobs 4/9"):
@@ -156,7 +156,7 @@ def test_play_republishes_with_the_recorded_qos(runs, ros_context, executor):
     while len(got[topics.GENERATION]) < 2 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.1)
     assert player.wait(timeout=60) == 0
-    assert "published 3 messages on 2 topics" in player.stdout.read()
+    assert "published 3 messages on 2 topics" in output(player)
     assert [g.generation for g in got[topics.GENERATION]] == [0, 1] and got[topics.RUN][0].seed == 1
 
 

@@ -6,7 +6,7 @@ import time
 
 import pytest
 import rclpy
-from ros_helpers import executable, start, stop
+from ros_helpers import executable, output, start, stop
 
 from vsr_evolution.launch_cli import manager_arguments
 from vsr_evolution.run import RunConfig
@@ -54,11 +54,11 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
             assert time.monotonic() < deadline and manager.poll() is None, "the run did not start"
         workers[0].send_signal(signal.SIGKILL)        # both hold work now: episodes and jobs in flight
         learners[0].send_signal(signal.SIGKILL)
-        assert manager.wait(timeout=600) == 0, manager.stdout.read()
+        assert manager.wait(timeout=600) == 0, output(manager)
     finally:
         for process in nodes + workers + learners + [manager]:
             if process.poll() is None:
                 stop(process)
     assert [(tmp_path / f).read_bytes() for f in FILES] == reference
-    log = manager.stdout.read()
+    log = output(manager)
     assert "kill_learner_0/learn fell silent" in log, log

@@ -14,6 +14,7 @@ executables = {
     'bag': 'vsr_evolution.bag_cli:main',
     'replay': 'vsr_evolution.replay_cli:main',
     'analyze': 'vsr_evolution.analyze_cli:main',
+    'key': 'vsr_evolution.key_cli:main',
 }
 
 setup(

@@ -2,11 +2,13 @@
 
 The same system as vsr-launch: the recorder (into out/bag), the sample archive, the
 manager with the run's settings as parameters, and the given numbers of learners and
-simulation workers.
+simulation workers, all signing with the deployment key key:= (default: $VSR_KEY, else
+a new out/key).
 """
 import dataclasses
 import os
 import uuid
+from pathlib import Path
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler, TimerAction
@@ -15,9 +17,9 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vsr_evolution.launch_cli import BAG, default_slots
+from vsr_evolution.launch_cli import BAG, default_slots, the_key
 from vsr_evolution.run import RunConfig
-from vsr_evolution.settings import config_of, ros_yaml, typed
+from vsr_evolution.settings import EXTRA, config_of, ros_yaml, settings, typed
 
 END_GRACE = 10.0             # seconds the recorder has, after the manager exits, to record the run's end
 
@@ -29,16 +31,21 @@ def _nodes(context):
     config_of(parameters)
     parameters["out"] = value("out")
     parameters["run_id"] = uuid.uuid4().hex
+    parameters["verify"] = typed("verify", ros_yaml(value("verify")))
+    settings(parameters)
     bag = os.path.join(parameters["out"], BAG)
     if os.path.exists(bag):
         raise RuntimeError(f"{bag} exists: a run was recorded there; choose another out:=")
+    os.makedirs(parameters["out"], exist_ok=True)
+    key = ["--key", str(the_key(value("key") or None, Path(parameters["out"])))]
     learners, workers = (ros_yaml(value(name)) for name in ("learners", "workers"))
     if not all(type(n) is int and n >= 1 for n in (learners, workers)):
         raise RuntimeError(f"learners:= and workers:= must be integers >= 1, got {learners!r} and {workers!r}")
     slots = default_slots(parameters["pop"], learners, workers)
-    manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters])
+    manager = Node(package="vsr_evolution", executable="manager", name="manager", parameters=[parameters],
+                   arguments=key)
     recorder = Node(package="vsr_evolution", executable="recorder", name="recorder",
-                    arguments=["--out", bag, "--run", parameters["run_id"]])
+                    arguments=key + ["--out", bag, "--run", parameters["run_id"]])
     # As vsr-launch: the run is over when the manager has written its files and the recorder
     # has the run's end, or END_GRACE after the manager exits; a failed node ends it at once.
     exited = set()
@@ -59,16 +66,19 @@ def _nodes(context):
         return handle
     end = [RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit(who)))
            for who, node in (("manager", manager), ("recorder", recorder))]
-    return ([recorder, Node(package="vsr_learner", executable="archive", name="archive"), manager, *end]
+    return ([recorder, Node(package="vsr_learner", executable="archive", name="archive", arguments=key), manager,
+             *end]
             + [Node(package="vsr_learner", executable="learner", name=f"learner_{i}",
-                    arguments=["--name", f"learner_{i}", "--slots", str(slots)]) for i in range(learners)]
+                    arguments=key + ["--name", f"learner_{i}", "--slots", str(slots)]) for i in range(learners)]
             + [Node(package="vsr_sim", executable="worker", name=f"worker_{i}",
-                    arguments=["--name", f"worker_{i}"]) for i in range(workers)])
+                    arguments=key + ["--name", f"worker_{i}"]) for i in range(workers)])
 
 
 def generate_launch_description():
     arguments = [DeclareLaunchArgument(f.name, default_value=str(f.default)) for f in dataclasses.fields(RunConfig)]
     arguments += [DeclareLaunchArgument("out", default_value="runs/launch"),
+                  DeclareLaunchArgument("verify", default_value=str(EXTRA["verify"])),
+                  DeclareLaunchArgument("key", default_value=os.environ.get("VSR_KEY", "")),
                   DeclareLaunchArgument("learners", default_value="1"),
                   DeclareLaunchArgument("workers", default_value=str(os.cpu_count()))]
     return LaunchDescription(arguments + [OpaqueFunction(function=_nodes)])

@@ -3,8 +3,12 @@ the manager, L learners and W simulation workers, each in its own process. It sh
 live progress line from /vsr/status and, at the end of the run or on Ctrl-C, stops
 every process it started. The run's messages are recorded into OUT/bag (a rosbag2 bag),
 from which `vsr-launch --resume OUT` goes on with a run that was stopped or killed.
-More learners and workers can join from other hosts on the same ROS_DOMAIN_ID
-(`ros2 run vsr_learner learner`, `ros2 run vsr_sim worker`).
+Every node signs its traffic with the deployment key (--key, $VSR_KEY, or else a new
+OUT/key made for the run); more learners and workers can join from other hosts on the
+same ROS_DOMAIN_ID with a copy of it (`ros2 run vsr_learner learner --key FILE`,
+`ros2 run vsr_sim worker --key FILE`). A dead archive or recorder is started again (the
+recorder appends to the bag, and gets what it missed from the latched topics); at the
+end the launcher checks that the bag holds the whole run. The nodes end when it dies.
 """
 import dataclasses
 import os
@@ -13,7 +17,6 @@ import subprocess
 import sys
 import time
 import uuid
-from datetime import timedelta
 from pathlib import Path
 
 import rclpy
@@ -22,12 +25,19 @@ from rclpy.executors import ExternalShutdownException
 from vsr_evolution.evolve_cli import parse_run_args, run_parser
 from vsr_evolution.run import RunConfig
 from vsr_evolution.runlog import read_run
+from vsr_evolution.settings import EXTRA
 from vsr_msgs.msg import Run, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import IncompleteBag, recover
+from vsr_msgs_py.convert import seconds
+from vsr_msgs_py.signing import ENV, key_of, new_key
+from vsr_msgs_py.spin import PARENT
+from vsr_msgs_py.trust import Trust
 
 STOP_GRACE = 10.0            # seconds a node has to exit on SIGTERM before SIGKILL
 BAG = "bag"                  # the recorder's bag, inside the run's folder
+KEY = "key"                  # the run's own deployment key, inside the run's folder, when none is given
+RESTARTS = 5                 # times the archive or the recorder is started again before the run is stopped
 
 
 def _executable(name: str) -> str:
@@ -46,9 +56,10 @@ def parameter(name: str, value) -> list[str]:
     return ["-p", f"{name}:={text}"]
 
 
-def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None) -> list[str]:
+def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None,
+                      verify: float = EXTRA["verify"]) -> list[str]:
     """The manager's command line: every setting as a ROS parameter (or the bag it resumes)."""
-    args = [_executable("vsr-manager"), "--ros-args"]
+    args = [_executable("vsr-manager"), "--ros-args"] + parameter("verify", float(verify))
     for field in dataclasses.fields(RunConfig) if resume is None else ():
         args += parameter(field.name, getattr(config, field.name))
     args += parameter("resume", resume) if resume else []
@@ -82,11 +93,22 @@ def default_slots(pop: int, learners: int, workers: int) -> int:
 
 
 def progress(status: RunStatus) -> str:
-    eta = "?" if status.eta != status.eta else timedelta(seconds=round(status.eta))
+    """The status line; any value the wire can carry prints."""
     return (f"generation {min(status.generation + 1, status.generations)}/{status.generations}, "
             f"jobs {status.jobs_done}/{status.jobs_total}, best q {status.best_q:.3f}, "
             f"median q {status.median_q:.3f}, q* {status.q_star:.3f}, episodes {status.episodes}, "
-            f"elapsed {timedelta(seconds=round(status.elapsed))}, ETA {eta}")
+            f"elapsed {seconds(status.elapsed)}, ETA {seconds(status.eta)}")
+
+
+def the_key(given: Path | None, out: Path) -> Path:
+    """The deployment key file of the run: the one given or $VSR_KEY names, else the
+    run's own (made in OUT on its first launch)."""
+    path = given or os.environ.get(ENV) or out / KEY
+    if not given and not os.environ.get(ENV) and not Path(path).exists():
+        new_key(path)
+        print(f"a new deployment key for the run in {path}: give it (--key) to nodes started on other hosts")
+    key_of(path)                                       # readable, or ValueError naming the file
+    return Path(path)
 
 
 def stop(processes: list[subprocess.Popen]) -> None:
@@ -114,6 +136,12 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", type=Path, metavar="RUN_DIR",
                         help="go on with the run of RUN_DIR (its --out) from what its bag holds")
     parser.add_argument("--no-record", action="store_true", help="do not record the run into OUT/bag")
+    parser.add_argument("--verify", type=float, default=EXTRA["verify"], metavar="F",
+                        help=f"the fraction of results whose best sample a worker evaluates again before it is "
+                             f"accepted (default {EXTRA['verify']}: one episode per verified result)")
+    parser.add_argument("--key", type=Path, metavar="FILE",
+                        help=f"the deployment key every node signs with (default: ${ENV}, else OUT/{KEY}, "
+                             f"made for the run)")
     options = parser.parse_args(argv)
     if options.resume:
         config, run_id = resumed(parser, options)
@@ -123,42 +151,73 @@ def main(argv=None) -> int:
         if not options.no_record and (options.out / BAG).exists():
             parser.error(f"{options.out / BAG} exists: a run was recorded there; --resume {options.out} "
                          f"or choose another --out")
+    if not 0 <= options.verify <= 1:
+        parser.error(f"--verify is a fraction of the results, in [0, 1]; got {options.verify}")
     if options.learners < 1 or options.workers < 1:
         parser.error("--learners and --workers must be >= 1")
     slots = options.slots or default_slots(config.pop, options.learners, options.workers)
     options.out.mkdir(parents=True, exist_ok=True)
+    try:
+        key_file = the_key(options.key, options.out)
+    except ValueError as error:
+        parser.error(str(error))
     log = open(options.out / "nodes.log", "a" if options.resume else "w")
+    children = os.environ | {PARENT: str(os.getpid())}     # each node ends when this process does
 
     def start(args):
-        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        return subprocess.Popen(args[:1] + ["--key", str(key_file)] + args[1:], stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True, env=children)
 
-    record = [] if options.no_record else [_executable("vsr-recorder"), "--out", str(options.out / BAG),
-                                           "--run", run_id] + (["--append"] if options.resume else [])
+    bag = options.out / BAG
+    record = [] if options.no_record else [_executable("vsr-recorder"), "--out", str(bag), "--run", run_id]
     # A resumed run's recorder starts once the manager has read the bag and published the
     # run (it would otherwise find the file being appended); what the manager publishes
     # meanwhile is latched, so none of it is lost.
     recorder = start(record) if record and not options.resume else None
-    processes = [start([_executable("vsr-archive")])]
+    archive = start([_executable("vsr-archive")])
+    processes = [archive]
     processes += [start([_executable("vsr-worker"), "--name", f"worker_{i}"]) for i in range(options.workers)]
     processes += [start([_executable("vsr-learner"), "--name", f"learner_{i}", "--slots", str(slots)])
                   for i in range(options.learners)]
-    manager = start(manager_arguments(config, options.out, run_id, options.resume and options.out / BAG))
+    manager = start(manager_arguments(config, options.out, run_id, options.resume and options.out / BAG,
+                                      verify=options.verify))
     processes.append(manager)
 
     rclpy.init()
     node = rclpy.create_node("launcher")
+    trust = Trust(node, key_of(key_file))
     live = sys.stdout.isatty()          # one line rewritten in a terminal, a line per update elsewhere
-    node.create_subscription(RunStatus, topics.STATUS, lambda s: s.run == run_id and print(
+    trust.subscription(RunStatus, topics.STATUS, lambda s: s.run == run_id and print(
         "\r" + progress(s) + "\033[K" if live else progress(s), end="" if live else "\n", flush=True),
         topics.STATUS_QOS)
     announced = []
-    node.create_subscription(Run, topics.RUN, lambda r: r.run == run_id and announced.append(r), topics.RUN_QOS)
-    interrupted = False
+    trust.subscription(Run, topics.RUN, lambda r: r.run == run_id and announced.append(r), topics.RUN_QOS)
+    interrupted, restarts = False, {"archive": 0, "recorder": 0}
+
+    def again(who: str, process) -> None:
+        """Say that a node died; stop the run (KeyboardInterrupt) if it died too often."""
+        restarts[who] += 1
+        print(f"\nthe {who} ended (exit {process.returncode}); starting another "
+              f"({restarts[who]} of {RESTARTS})", flush=True)
+        if restarts[who] > RESTARTS:
+            print(f"the {who} died {restarts[who]} times: stopping the run", file=sys.stderr)
+            raise KeyboardInterrupt
     try:
         while manager.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.1)
-            if record and recorder is None and announced:
-                recorder = start(record)
+            if record and (recorder is None or recorder.poll() not in (None, 0)) and announced:
+                if recorder is not None:                        # it died: a new one appends to the bag
+                    again("recorder", recorder)
+                    try:
+                        recover(bag)
+                    except (OSError, ValueError) as error:
+                        print(f"the bag cannot be recovered: {error}", file=sys.stderr)
+                recorder = start(record + (["--append"] if bag.exists() else []))
+            if archive.poll() is not None:
+                again("archive", archive)
+                processes.remove(archive)
+                archive = start([_executable("vsr-archive")])
+                processes.insert(0, archive)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
         print("\ninterrupted: stopping the nodes", flush=True)
@@ -178,9 +237,27 @@ def main(argv=None) -> int:
     if interrupted:
         print(f"the run was interrupted; node output in {options.out}/nodes.log", file=sys.stderr)
         return 130
-    if manager.returncode == 0:
-        print(f"results in {options.out}/ (generations.csv, result.json, run.log; node output in nodes.log"
-              f"{'' if options.no_record else '; the bag of the run in ' + BAG})")
-    else:
+    if manager.returncode != 0:
         print(f"the manager failed (exit {manager.returncode}): see {options.out}/nodes.log", file=sys.stderr)
-    return manager.returncode
+        return manager.returncode
+    missing = not options.no_record and incomplete(bag, run_id)
+    if missing:
+        print(f"the run finished, but its bag {bag} is not whole: {missing}", file=sys.stderr)
+        return 1
+    print(f"results in {options.out}/ (generations.csv, result.json, run.log; node output in nodes.log"
+          f"{'' if options.no_record else '; the bag of the run in ' + BAG})")
+    return 0
+
+
+def incomplete(bag: Path, run_id: str) -> str:
+    """What the bag of a finished run lacks ('' if nothing): every generation's bodies,
+    figures and results must be in it, for --resume, vsr-replay and vsr-analyze."""
+    try:
+        log = read_run(bag, run_id, results="none")
+    except IncompleteBag:
+        return "it was not closed (vsr-bag recover mends it)"
+    except ValueError as error:
+        return str(error)
+    if not log.finished:
+        return f"generation {log.last_complete() + 1} of {log.config.gens} is not complete in it"
+    return ""

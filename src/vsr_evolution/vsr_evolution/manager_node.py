@@ -11,13 +11,22 @@ The run and its settings go out on /vsr/run, each generation's bodies on
 finished generation's figures on /vsr/generation_stats, the progress on /vsr/status;
 all carry the run id, so runs that share a ROS domain do not mix. A job goes to a
 learner with a free slot (a full learner rejects it); the jobs of a learner that falls
-silent are handed out again, and a result that comes twice counts once. The node exits
-when the run is done, once every subscriber (the recorder) has its last messages.
+silent are handed out again, and a result that comes twice counts once. A job that comes
+back without a result (aborted, unsigned, malformed) is handed out again, up to
+MAX_TRIES times. Everything it
+publishes and sends is signed with the deployment key, and it takes only signed
+heartbeats and results (an unsigned result is logged and its job handed out again).
+Trust but verify: with `verify` = F, the best sample of a fraction F of the results
+(chosen by the run seed) is evaluated again by a worker before the result is accepted;
+a q that differs in any bit rejects the result, and its learner gets no more jobs.
+The node exits when the run is done, once every subscriber (the recorder) has its last
+messages.
 """
 import argparse
 import dataclasses
 import math
 import platform
+import struct
 import threading
 import time
 import uuid
@@ -32,15 +41,22 @@ from vsr_evolution.records import write_generations, write_result
 from vsr_evolution.run import RunConfig, evolve
 from vsr_evolution.runlog import RunLog, read_run
 from vsr_evolution.settings import config_of, settings
-from vsr_learner.job import LearningResult
+from vsr_learner.job import LearningResult, episode_task
+from vsr_learner.learner_node import Workers
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunStatus
+from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg, stats_to_msg
+from vsr_msgs_py.convert import (body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg, stats_to_msg,
+                                 task_to_msg)
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
+from vsr_msgs_py.trust import Trust
+from vsr_sim.seeding import stream
+from vsr_sim.tasks import make_task
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
+MAX_TRIES = 5                # times a job may come back without a result before the run fails
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 
 
@@ -69,12 +85,18 @@ class Manager(Node):
         self.replayed = 0                      # jobs taken from the bag of a resumed run
         # Generations before it are replayed silently from the bag: no one inherits from them.
         self.silent_below = self.log.last_complete() if self.log else 0
-        self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(run_to_msg(self.run_id, self.config))
+        self.trust = Trust(self, options.key)
+        self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(
+            self.trust.sign(run_to_msg(self.run_id, self.config)))
         self.stats_pub = self.create_publisher(GenerationStats, topics.GENERATION_STATS, topics.GENERATION_STATS_QOS)
         self.generation_pub = self.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
-        self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS)
+        # Every result of the two generations kept is latched: an archive or recorder that
+        # starts again (or late) gets them all.
+        self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS,
+                                                topics.latched(max(topics.RESULTS_QOS.depth, 2 * self.config.pop)))
         self.status_pub = self.create_publisher(RunStatus, topics.STATUS, topics.STATUS_QOS)
         self.lock = threading.Lock()
+        self.status_lock = threading.Lock()       # status goes out from two threads, the newest last
         self.todo: list = []                   # jobs not handed out
         self.held: dict = {}                   # learner action name -> {(generation, robot): job}
         self.learners: dict = {}               # learner action name -> ActionClient
@@ -86,7 +108,13 @@ class Manager(Node):
         self.started = time.monotonic()
         self.generation, self.jobs_done, self.episodes = -1, 0, 0
         self.stats, self.q_star = None, math.nan
-        self.heard = Servers(self, topics.LEARNERS, on_new=self.tick)
+        self.dimension = make_task(self.config.task, self.config.distance_inputs_always, offset=(0, 0)).parameter_count
+        self.verify = values["verify"]               # the fraction of results evaluated again
+        self.workers = Workers(self, self.trust, None) if self.verify > 0 else None
+        self.verified, self.learned_episodes = 0, 0      # episodes of verification, of learning here
+        self.distrusted: set[str] = set()            # learners caught with a wrong q
+        self.tries: dict[tuple, int] = {}            # (generation, robot) -> times it came back unlearned
+        self.heard = Servers(self, self.trust, topics.LEARNERS, on_new=self.tick)
         self.create_timer(0.2, self.tick)
         threading.Thread(target=self.evolve, daemon=True).start()
 
@@ -98,7 +126,9 @@ class Manager(Node):
             write_generations(self.out / "generations.csv", result.generations)
             write_result(self.out / "result.json", result)
             with open(self.out / "run.log", "a") as log:
-                log.write(f"manager on {platform.node()}: finished in {time.monotonic() - self.started:.1f} s\n")
+                log.write(f"manager on {platform.node()}: finished in {time.monotonic() - self.started:.1f} s; "
+                          f"verified {self.verified} results again ({self.verified} episodes, "
+                          f"{1000 * self.verified / max(self.learned_episodes, 1):.1f} per 1000 learned)\n")
             self.get_logger().info(f"run finished: q* = {result.q_star:.3f}; results in {self.out}")
         except Exception as error:              # the run cannot go on: say why and exit non-zero
             self.get_logger().error(f"run failed: {error}")
@@ -113,11 +143,11 @@ class Manager(Node):
         self.count(recorded.values(), replayed=True)
         if generation < self.silent_below:
             return list(recorded.values())
-        self.generation_pub.publish(Generation(
+        self.generation_pub.publish(self.trust.sign(Generation(
             run=self.run_id, generation=generation, bodies=[body_to_msg(j.body) for j in jobs],
-            parents=[-1 if j.parent is None else j.parent for j in jobs]))
+            parents=[-1 if j.parent is None else j.parent for j in jobs])))
         for key, result in recorded.items():                  # the archive needs them again
-            self.result_pub.publish(result_to_msg(result, self.run_id, self.log.teachers[key]))
+            self.result_pub.publish(self.trust.sign(result_to_msg(result, self.run_id, self.log.teachers[key])))
         with self.lock:
             self.generation = generation
             self.results = dict(recorded)
@@ -148,6 +178,7 @@ class Manager(Node):
             self.jobs_done += 1
             self.episodes += len(result.q)
             self.replayed += replayed
+            self.learned_episodes += 0 if replayed else len(result.q)
 
     def report(self, stats) -> None:
         """The figures of a finished generation, after the status (a resumed run publishes
@@ -157,23 +188,27 @@ class Manager(Node):
         self.publish_status()
         if self.log and stats.generation in self.log.stats and self.log.stats[stats.generation] != stats:
             raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
-        self.stats_pub.publish(stats_to_msg(self.run_id, stats))
+        self.stats_pub.publish(self.trust.sign(stats_to_msg(self.run_id, stats)))
 
     # The dispatcher, in the executor.
     def tick(self) -> None:
-        names = self.heard.alive()
+        names = self.heard.alive() - self.distrusted
         with self.lock:
             for name in names - set(self.learners):
                 self.learners[name] = ActionClient(self, Learn, name, **topics.ACTION_QOS)
                 self.held[name] = {}
                 self.get_logger().info(f"learner {name} joined")
             for name in set(self.learners) - names:
-                lost = self.held.pop(name)
-                self.todo.extend(job for key, job in lost.items() if key not in self.results)
-                self.learners.pop(name).destroy()
-                self.get_logger().warning(f"learner {name} fell silent; {len(lost)} of its jobs go to others")
+                self.drop(name, "fell silent")
             self.full.clear()
             self.hand_out()
+
+    def drop(self, name: str, why: str) -> None:
+        """Forget a learner and hand its jobs to others (caller holds the lock)."""
+        lost = self.held.pop(name)
+        self.todo.extend(job for key, job in lost.items() if key not in self.results)
+        self.learners.pop(name).destroy()
+        self.get_logger().warning(f"learner {name} {why}; {len(lost)} of its jobs go to others")
 
     def hand_out(self) -> None:
         """Offer the next jobs to the learners, the least loaded first (caller holds the lock)."""
@@ -184,7 +219,8 @@ class Manager(Node):
             name = min(free, key=lambda n: len(self.held[n]))
             job = self.todo.pop(0)
             self.held[name][(job.generation, job.robot)] = job
-            self.learners[name].send_goal_async(Learn.Goal(job=job_to_msg(job, self.run_id))).add_done_callback(
+            goal = Learn.Goal(job=self.trust.sign(job_to_msg(job, self.run_id)))
+            self.learners[name].send_goal_async(goal).add_done_callback(
                 lambda future, n=name, j=job: self.on_goal(n, j, future))
 
     def on_goal(self, name: str, job, future) -> None:
@@ -202,41 +238,99 @@ class Manager(Node):
         key = (job.generation, job.robot)
         with self.lock:
             self.held.get(name, {}).pop(key, None)
-            if key in self.results or job.generation != self.generation:
-                return                                   # a result that came twice
+            if key in self.results or job.generation != self.generation or name in self.distrusted:
+                return                                   # a result that came twice, or from a liar
+            msg = answer.result.result if answer is not None else None
             try:
-                if answer is None or not answer.result.result.samples:
+                if msg is None or not msg.samples:
                     raise ValueError(answer.result.message if answer else "no answer")
-                result = LearningResult(**result_fields(answer.result.result))
-                if answer.result.result.run != self.run_id:
-                    raise ValueError(f"result of run {answer.result.result.run!r} answers a job of this run")
-                if (result.generation, result.robot) != key or len(result.q) != self.config.evals:
-                    raise ValueError(f"result of robot {result.robot} of generation {result.generation} "
-                                     f"with {len(result.q)} samples does not answer the job")
+                if not self.trust.signed(msg, f"a result of learner {name}"):
+                    raise ValueError("its result is not signed with the deployment key")
+                result = LearningResult(**result_fields(msg, self.config.evals, self.dimension))
+                if msg.run != self.run_id or (result.generation, result.robot) != key:
+                    raise ValueError(f"a result of robot {result.robot} of generation {result.generation} of run "
+                                     f"{msg.run!r} does not answer the job")
             except ValueError as error:
-                self.failure = f"learner {name} failed robot {job.robot} of generation {job.generation}: {error}"
-                self.done.set()
+                self.again(name, job, str(error))
                 return
-            self.results[key] = result
-            self.result_pub.publish(answer.result.result)
-            self.count([result])
-            self.hand_out()
-            if len(self.results) == self.config.pop:
-                self.done.set()
+            if self.verify > 0 and stream(self.config.seed, job.generation, job.robot, "verify").random() < self.verify:
+                self.check(name, job, result, answer.result.result)
+                return
+            self.accept(result, answer.result.result)
+        self.publish_status()
+
+    def again(self, name: str, job, why: str) -> None:
+        """A job that came back unlearned goes out again, or fails the run after MAX_TRIES
+        (caller holds the lock)."""
+        key = (job.generation, job.robot)
+        self.tries[key] = self.tries.get(key, 0) + 1
+        said = f"learner {name} did not learn robot {job.robot} of generation {job.generation}: {why}"
+        if self.tries[key] >= MAX_TRIES:
+            self.failure = f"{said} (the {MAX_TRIES}th time for this robot)"
+            self.done.set()
+            return
+        self.trust.reject(f"{said}; it goes out again")
+        self.todo.insert(0, job)
+        self.hand_out()
+
+    def accept(self, result, msg) -> None:
+        """Keep a learned robot and publish it (caller holds the lock)."""
+        self.results[result.generation, result.robot] = result
+        self.result_pub.publish(msg)
+        self.count([result])
+        self.hand_out()
+        if len(self.results) == self.config.pop:
+            self.done.set()
+
+    def check(self, name: str, job, result, msg) -> None:
+        """Have a worker evaluate the result's best sample again; accept it on the same q."""
+        best = int(np.argmax(result.q))
+        request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, best)),
+                                          parameters=result.X[best])
+        self.workers.evaluate(request).add_done_callback(
+            lambda future: self.on_checked(name, job, result, msg, best, future))
+
+    def on_checked(self, name: str, job, result, msg, best: int, future) -> None:
+        with self.lock:
+            if (result.generation, result.robot) in self.results or job.generation != self.generation:
+                return
+            if name in self.distrusted:                  # caught meanwhile: its result is not taken
+                self.todo.insert(0, job)
+                self.hand_out()
+                return
+            if future.exception():                       # the worker refused: another one tries
+                self.trust.reject(f"a worker could not check a result: {future.exception()}")
+                self.check(name, job, result, msg)
+                return
+            self.verified += 1
+            q = future.result()
+            if struct.pack("<d", q) == struct.pack("<d", result.q[best]):
+                self.accept(result, msg)
+            else:
+                self.get_logger().error(
+                    f"learner {name} gave q {result.q[best]!r} to sample {best} of robot {job.robot} of generation "
+                    f"{job.generation}; evaluated again it is {q!r}: result rejected, and the learner gets no more "
+                    f"jobs")
+                self.distrusted.add(name)
+                if name in self.learners:
+                    self.drop(name, "is not trusted any more")
+                self.todo.insert(0, job)
+                self.hand_out()
         self.publish_status()
 
     def publish_status(self) -> None:
-        total = self.config.pop * self.config.gens
-        elapsed = time.monotonic() - self.started
-        learned = self.jobs_done - self.replayed
-        stats = self.stats
-        self.status_pub.publish(RunStatus(
-            run=self.run_id, generation=self.jobs_done // self.config.pop, generations=self.config.gens,
-            jobs_done=self.jobs_done, jobs_total=total,
-            best_q=stats.best_q if stats else math.nan, median_q=stats.median_q if stats else math.nan,
-            q_star=self.q_star,
-            episodes=self.episodes, elapsed=elapsed,
-            eta=elapsed / learned * (total - self.jobs_done) if learned else math.nan))
+        with self.status_lock:
+            total = self.config.pop * self.config.gens
+            elapsed = time.monotonic() - self.started
+            learned = self.jobs_done - self.replayed
+            stats = self.stats
+            self.status_pub.publish(self.trust.sign(RunStatus(
+                run=self.run_id, generation=self.jobs_done // self.config.pop, generations=self.config.gens,
+                jobs_done=self.jobs_done, jobs_total=total,
+                best_q=stats.best_q if stats else math.nan, median_q=stats.median_q if stats else math.nan,
+                q_star=self.q_star,
+                episodes=self.episodes, elapsed=elapsed,
+                eta=elapsed / learned * (total - self.jobs_done) if learned else math.nan)))
 
 
 def main(argv=None) -> int:

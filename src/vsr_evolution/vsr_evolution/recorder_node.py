@@ -1,30 +1,36 @@
 """vsr-recorder: records the system's traffic into a rosbag2 bag (metadata.yaml + MCAP).
 
-It subscribes to every topic under /vsr as it appears (run, generations, results, with
-every sample of every learned robot, generation figures, status, heartbeats), with the
-reliability and durability its publishers offer, so latched messages published before
-it started are recorded too. A result, generation or run is flushed to disk as it comes
+It subscribes to the system's topics (topics.RECORDED: run, generations, results, with
+every sample of every learned robot, generation figures, status, heartbeats) with the
+types and QoS the system's publishers use, whatever others offer on those names, so
+latched messages published before it started are recorded too. A result, generation or run is flushed to disk as it comes
 (a killed run loses at most the job in flight); the rest every few seconds. With
 `--run RUN_ID` it records that run only (other runs on the domain are skipped; the
 heartbeats of the shared nodes are kept) and closes the bag once the run's end is
-recorded. The bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`,
-`vsr-replay`, `vsr-analyze` and `vsr-launch --resume` read it.
+recorded. It records only what is signed with the deployment key and fits the run's
+settings (the first Run of a run id; a generation of its size and bodies, once; a
+result of its lengths), so a bag holds nothing an outsider sent and reads whole. The
+bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`, `vsr-replay`,
+`vsr-analyze` and `vsr-launch --resume` read it.
 """
 import argparse
 import time
 from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 
+from vsr_learner.shape import RunShape
 from vsr_msgs.msg import Run
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import BagWriter, adapted_qos, message_type, qos_dict
-from vsr_msgs_py.convert import leading_fields
+from vsr_msgs_py.bag import BagWriter, message_type, qos_dict
+from vsr_msgs_py.convert import body_from_msg, leading_fields, result_fields
 from vsr_msgs_py.spin import run
+from vsr_msgs_py.trust import Trust
+from vsr_sim.body import validate
 
-PREFIX = "/vsr/"
-DISCOVERY_PERIOD = 0.5       # seconds between looks for new topics
+KEPT = 1000                  # messages of a topic that may wait for the recorder (a generation's results)
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
 FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
@@ -37,46 +43,78 @@ class Recorder(Node):
     def __init__(self, options):
         super().__init__(options.name)
         self.only = options.run
+        self.trust = Trust(self, options.key)
+        self.kinds: dict[str, type] = {}            # topic -> its message class
+        self.settings: dict[str, tuple] = {}        # run id -> (its first Run, its RunShape)
+        self.generations: dict[tuple, list] = {}    # (run id, generation) -> its bodies, as first recorded
         self.bag = BagWriter(options.out, append=options.append,
                              custom_data={"run": options.run} if options.run else None)
         self.config = None                          # the recorded run's Run message, once heard
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
         self.finished = False                       # its status of all jobs done recorded
-        self.seen: set[str] = set()                 # topics subscribed to, or refused
         self.dirty = False
-        self.create_timer(DISCOVERY_PERIOD, self.discover)
+        self.added: set[str] = set()                # topics added to the bag
+        for name, (type_name, qos) in topics.RECORDED.items():
+            self.kinds[name] = message_type(type_name)
+            kept = QoSProfile(depth=KEPT, reliability=qos.reliability, durability=qos.durability)
+            self.create_subscription(self.kinds[name], name,
+                                     lambda data, info, topic=name: self.on_message(topic, data, info), kept, raw=True)
         self.create_timer(FLUSH_PERIOD, self.flush)
-        self.get_logger().info(f"recording {PREFIX}* into {options.out}"
+        self.get_logger().info(f"recording {', '.join(topics.RECORDED)} into {options.out}"
                                + (f" (run {options.run})" if options.run else ""))
 
-    def discover(self) -> None:
-        for name, types in self.get_topic_names_and_types():
-            if name in self.seen or not name.startswith(PREFIX) or len(types) != 1:
-                continue
-            offered = [qos_dict(info.qos_profile) for info in self.get_publishers_info_by_topic(name)]
-            if not offered:
-                continue                            # no publisher yet: nothing to learn its QoS from
-            self.seen.add(name)
-            try:
-                kind = message_type(types[0])
-                self.bag.add_topic(name, types[0], offered)
-            except ValueError as error:             # not installed here, not a .msg type, another type than in the bag
-                self.get_logger().warning(f"not recording {name}: {error}")
-                continue
-            self.create_subscription(kind, name, lambda data, info, topic=name: self.on_message(topic, data, info),
-                                     adapted_qos(offered), raw=True)
-
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
-        fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
+        try:
+            msg = deserialize_message(data, self.kinds[topic])
+            signed = self.trust.key.verify(msg)
+        except Exception as error:                  # bytes that are no such message
+            self.trust.reject(f"not recorded: a message on {topic} that does not decode ({error})")
+            return
+        if not signed:
+            self.trust.reject(f"not recorded: a message on {topic} not signed with the key")
+            return
+        try:
+            fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
+            if not fields or fields[0] == self.only:
+                self.check(topic, msg)
+        except ValueError as error:
+            self.trust.reject(f"not recorded: a message on {topic}: {error}")
+            return
         if fields and fields[0] != self.only:
             return
+        if topic not in self.added:                 # in the bag from its first message, with the QoS it came by
+            type_name, qos = topics.RECORDED[topic]
+            self.bag.add_topic(topic, type_name, [qos_dict(qos)])
+            self.added.add(topic)
         self.bag.write(topic, data, time.time_ns(), info["source_timestamp"])
         if topic in FLUSH_AT_ONCE:
             self.bag.flush()
         self.dirty = topic not in FLUSH_AT_ONCE
         if fields and topic in FOLLOWED:
             self.follow(topic, data, fields[1:])
+
+    def check(self, topic: str, msg) -> None:
+        """ValueError if a run's message contradicts its settings or what is recorded of it."""
+        if topic == topics.RUN:
+            known = self.settings.get(msg.run)
+            if known and known[0] != msg:
+                raise ValueError(f"run {msg.run!r} has other settings already: a run's settings do not change")
+            self.settings[msg.run] = known or (msg, RunShape.of(msg))
+            return
+        shape = self.settings.get(getattr(msg, "run", None), (None, None))[1]
+        if shape is None:
+            return                                  # settings not heard yet: nothing to check against
+        if topic == topics.GENERATION:
+            shape.check_generation(msg.generation, len(msg.bodies))
+            for body in msg.bodies:
+                validate(body_from_msg(body))
+            known = self.generations.setdefault((msg.run, msg.generation), list(msg.bodies))
+            if known != list(msg.bodies):
+                raise ValueError(f"generation {msg.generation} has other bodies already")
+        elif topic == topics.RESULTS:
+            shape.check_result(msg.generation, msg.robot)
+            result_fields(msg, shape.evals, shape.dimension)
 
     def follow(self, topic: str, data: bytes, numbers: tuple) -> None:
         """Close once the run's end is recorded: its last generation's figures, every robot

@@ -9,7 +9,9 @@ import yaml
 from vsr_evolution.run import RunConfig
 
 # The manager's parameters besides RunConfig's fields, with their defaults.
-EXTRA = {"out": "runs/manager", "run_id": "", "resume": ""}
+# verify: the fraction of results whose best sample is evaluated again (its cost is one
+# episode per verified result: 1000 * verify / evals episodes per 1000).
+EXTRA = {"out": "runs/manager", "run_id": "", "resume": "", "verify": 0.1}
 DEFAULTS = {f.name: f.default for f in dataclasses.fields(RunConfig)} | EXTRA
 
 
@@ -44,6 +46,8 @@ def settings(given: dict) -> dict:
     unknown parameter, a value of the wrong type, or a setting RunConfig refuses."""
     values = DEFAULTS | {name: typed(name, value) for name, value in given.items()}
     config_of(values)
+    if not 0.0 <= values["verify"] <= 1.0:
+        raise ValueError(f"verify is the fraction of results evaluated again, in [0, 1]; got {values['verify']}")
     return values
 
 

@@ -5,14 +5,20 @@ It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at
 time (more are rejected, so the manager offers them elsewhere). Each goal runs the
 core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
 back, the generator gives the next sample. Social learners first fetch L_0 from the
-sample archive. Workers are found by their heartbeats; a learner sends each worker one
+sample archive; a request it does not answer in ARCHIVE_TIMEOUT is sent again (an
+archive may be restarted), and a job whose teachers do not come in --patience seconds
+is aborted (so a job of a run the archive never heard of frees its slot). Workers are found by their heartbeats; a learner sends each worker one
 episode at a time, so faster workers get more, and an episode held by a worker that
-falls silent is sent again to another.
+falls silent is sent again to another. Goals, answers and heartbeats must be signed
+with the deployment key; goals are never cancelled (a cancel could come from anyone,
+and the manager never cancels: a job it no longer needs ends as a duplicate).
 """
 import argparse
 from collections import deque
 
 import numpy as np
+import time
+
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -29,10 +35,12 @@ from vsr_msgs_py.convert import (body_to_msg, job_fields, parameters_from_msg, r
 from vsr_msgs_py.heartbeats import Servers, send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
+from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
 from vsr_sim.tasks import Task
 
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
+ARCHIVE_TIMEOUT = 10.0       # seconds an archive request may go unanswered before it is sent again
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
 
 
@@ -49,9 +57,9 @@ class Workers:
     """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
     episode from us."""
 
-    def __init__(self, node: Node, group):
-        self.node, self.group = node, group
-        self.heard = Servers(node, topics.WORKERS, group, on_new=self.refresh)
+    def __init__(self, node: Node, trust: Trust, group):
+        self.node, self.trust, self.group = node, trust, group
+        self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
         self.clients: dict = {}            # service name -> client
         self.holding: dict = {}            # service name -> (request, future) or None
         self.queue: deque = deque()
@@ -59,7 +67,7 @@ class Workers:
 
     def evaluate(self, request) -> Future:
         future = Future()
-        self.queue.append((request, future))
+        self.queue.append((self.trust.sign(request), future))
         self.dispatch()
         return future
 
@@ -92,6 +100,8 @@ class Workers:
             self.holding[name] = None
         request, future = item
         response = call.result()
+        if response is not None and not self.trust.signed(response, f"an answer of worker {name}", request):
+            response = None
         if not future.done():
             if response is None:
                 self.queue.appendleft(item)
@@ -102,54 +112,58 @@ class Workers:
         self.dispatch()
 
 
-class Cancelled(Exception):
-    """The goal was cancelled while its job was learned."""
-
-
 class Learner(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("learner"))
-        self.slots = options.slots
+        if options.slots < 1 or not options.patience > 0:
+            raise ValueError(f"--slots must be >= 1 and --patience > 0, got {options.slots} and {options.patience}")
+        self.slots, self.patience = options.slots, options.patience
+        self.learning: set[tuple] = set()         # (run, generation, robot) of the jobs it holds
         self.active = 0
+        self.trust = Trust(self, options.key)
         group = ReentrantCallbackGroup()
-        self.workers = Workers(self, group)
+        self.workers = Workers(self, self.trust, group)
         self.archive = self.create_client(GetTeachers, topics.GET_TEACHERS, qos_profile=topics.SERVICE_QOS,
                                           callback_group=group)
         ActionServer(self, Learn, "~/learn", execute_callback=self.execute, goal_callback=self.on_goal,
-                     cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group, **topics.ACTION_QOS)
-        send_heartbeats(self, topics.LEARNERS, self.get_fully_qualified_name() + "/learn", lambda: self.active, group)
+                     cancel_callback=self.on_cancel, callback_group=group, **topics.ACTION_QOS)
+        send_heartbeats(self, self.trust, topics.LEARNERS, self.get_fully_qualified_name() + "/learn",
+                        lambda: self.active, group)
 
     def on_goal(self, goal) -> GoalResponse:
-        if self.active >= self.slots:
-            return GoalResponse.REJECT
+        job = (goal.job.run, goal.job.generation, goal.job.robot)
+        if self.active >= self.slots or job in self.learning or not self.trust.signed(goal.job, "a learning job"):
+            return GoalResponse.REJECT                   # full, the same job again (a replay), or not ours
         self.active += 1
+        self.learning.add(job)
         return GoalResponse.ACCEPT
+
+    def on_cancel(self, goal) -> CancelResponse:
+        self.trust.reject("refused to cancel a job: jobs are not cancelled")
+        return CancelResponse.REJECT
 
     async def execute(self, goal_handle):
         try:
             return await self._learn(goal_handle)
-        except Cancelled:
-            goal_handle.canceled()
-            return Learn.Result(message="cancelled")
         except ValueError as error:
             job = goal_handle.request.job
-            self.get_logger().error(f"job of robot {job.robot} of generation {job.generation} failed: {error}")
+            self.trust.reject(f"job of robot {job.robot} of generation {job.generation} failed: {error}")
             goal_handle.abort()
             return Learn.Result(message=str(error))
         finally:
             self.active -= 1
+            job = goal_handle.request.job
+            self.learning.discard((job.run, job.generation, job.robot))
 
     async def _learn(self, goal_handle):
         job = job_from_msg(goal_handle.request.job)
         run_id = goal_handle.request.job.run
         teachers, initial = (), job.initial
         if job.strategy in SOCIAL and job.generation > 0:
-            teachers, initial = await self._teachers(run_id, job, goal_handle)
+            teachers, initial = await self._teachers(run_id, job)
         run_ = job_learning(job, initial)
         x, index, best = next(run_), 0, -np.inf
         while True:
-            if goal_handle.is_cancel_requested:
-                raise Cancelled
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
             q = await self.workers.evaluate(request)
@@ -162,29 +176,38 @@ class Learner(Node):
                 break
         goal_handle.succeed()
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
-        return Learn.Result(result=result_to_msg(result, run_id, teachers))
+        return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)))
 
-    async def _teachers(self, run_id: str, job: LearningJob, goal_handle):
-        """(teachers, samples) from the archive, asked again while it says retry (or
-        Cancelled, if the goal is meanwhile)."""
-        request = GetTeachers.Request(run=run_id, seed=job.seed, generation=job.generation, robot=job.robot,
-                                      strategy=job.strategy, body=body_to_msg(job.body),
-                                      parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0)
-        while not goal_handle.is_cancel_requested:
+    async def _teachers(self, run_id: str, job: LearningJob):
+        """(teachers, samples) from the archive, asked again while it says retry or does
+        not answer, for `patience` seconds at most."""
+        request = self.trust.sign(GetTeachers.Request(
+            run=run_id, seed=job.seed, generation=job.generation, robot=job.robot, strategy=job.strategy,
+            body=body_to_msg(job.body), parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0))
+        deadline, said = time.monotonic() + self.patience, "no archive answered"
+        while time.monotonic() < deadline:
             if self.archive.service_is_ready():
-                answer = await self.archive.call_async(request)
-                if answer.success:
-                    return tuple(answer.teachers), tuple(parameters_from_msg(s.parameters) for s in answer.samples)
-                if not answer.retry:
-                    raise ValueError(f"the archive refused: {answer.message}")
-            await self._pause(ARCHIVE_RETRY)
-        raise Cancelled
+                answer = await self._call(self.archive, request, ARCHIVE_TIMEOUT)
+                if answer is not None and self.trust.signed(answer, "an answer of the archive", request):
+                    if answer.success:
+                        return (tuple(answer.teachers),
+                                tuple(parameters_from_msg(s.parameters) for s in answer.samples))
+                    if not answer.retry:
+                        raise ValueError(f"the archive refused: {answer.message}")
+                    said = f"the archive says: {answer.message}"
+            await self._call(None, None, ARCHIVE_RETRY)
+        raise ValueError(f"no teachers after {self.patience:g} s; {said}")
 
-    async def _pause(self, seconds: float) -> None:
-        future = Future()
-        timer = self.create_timer(seconds, lambda: future.done() or future.set_result(None))
-        await future
+    async def _call(self, client, request, timeout: float):
+        """The answer of `client` to `request`, or None after `timeout` seconds (without a
+        client: a pause)."""
+        future = Future() if client is None else client.call_async(request)
+        timer = self.create_timer(timeout, lambda: future.done() or future.set_result(None))
+        answer = await future
         self.destroy_timer(timer)
+        if client is not None and answer is None:
+            client.remove_pending_request(future)
+        return answer
 
 
 def main(argv=None) -> int:
@@ -193,4 +216,6 @@ def main(argv=None) -> int:
                                         "episodes evaluated by the simulation workers it hears from.")
     parser.add_argument("--slots", type=int, default=4, help="bodies learned at once (default 4)")
     parser.add_argument("--name", help="node name (default: learner_ and a random suffix)")
+    parser.add_argument("--patience", type=float, default=300.0,
+                        help="seconds a social job waits for its teachers before it is aborted (default 300)")
     return run(parser, Learner, argv)

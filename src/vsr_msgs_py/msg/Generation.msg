@@ -8,3 +8,5 @@ uint32 generation
 vsr_msgs/Body[] bodies
 # parents[i]: index of robot i's parent in the previous generation; -1 in generation 0.
 int32[] parents
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

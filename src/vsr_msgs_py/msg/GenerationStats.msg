@@ -13,3 +13,5 @@ float64 diversity
 uint64 episodes
 # Index of the robot with the best fitness (the first, if tied).
 uint32 best_robot
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

@@ -7,3 +7,9 @@
 string server
 # Learning jobs (learner) or episodes (worker) it holds now.
 uint32 load
+# A random number the node drew when it started, and the count of its heartbeats: a
+# heartbeat heard before (a replay) does not keep a dead node alive.
+uint64 boot
+uint64 sequence
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

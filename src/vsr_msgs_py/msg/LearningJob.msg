@@ -22,3 +22,5 @@ uint32 n_final
 uint32 n_0
 # Catch: draw new package offsets for every episode instead of using task's.
 bool catch_per_episode
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

@@ -8,3 +8,5 @@ uint32 robot
 uint32[] teachers
 # All n_final evaluated samples; the best one is the learned brain, its q the fitness.
 vsr_msgs/Sample[] samples
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

@@ -24,3 +24,5 @@ float64 il_sigma
 bool distance_inputs_always
 # True: Catch draws package offsets per episode instead of per generation.
 bool catch_per_episode
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

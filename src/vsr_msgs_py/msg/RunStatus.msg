@@ -18,3 +18,5 @@ uint64 episodes
 # Seconds since the run started, and the estimate of seconds left.
 float64 elapsed
 float64 eta
+# HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
+uint8[] signature

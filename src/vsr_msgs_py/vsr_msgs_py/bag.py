@@ -486,13 +486,25 @@ def recover(directory) -> BagInfo:
     return _info(directory, files, topics, [directory / n for n in broken])
 
 
+# The interface packages whose message types a bag or the graph may name: a type name
+# comes from the network or a file, and is imported only if it is one of these.
+INTERFACES = ('vsr_msgs', 'std_msgs', 'builtin_interfaces', 'action_msgs', 'unique_identifier_msgs',
+              'rcl_interfaces', 'rosgraph_msgs', 'geometry_msgs', 'sensor_msgs', 'diagnostic_msgs')
+
+
 def message_type(type_name: str):
-    """The Python class of an installed message type 'pkg/msg/Type'."""
-    package, kind, name = type_name.split('/')
+    """The Python class of an installed message type 'pkg/msg/Type' of INTERFACES."""
+    parts = type_name.split('/')
+    if len(parts) != 3 or parts[0] not in INTERFACES or parts[1] != 'msg' or not parts[2].isidentifier():
+        raise ValueError(f'{type_name[:80]!r} is not a message type of {", ".join(INTERFACES)}')
+    package, kind, name = parts
     try:
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+        kind = getattr(importlib.import_module(f'{package}.{kind}'), name)
     except (ImportError, AttributeError):
         raise ValueError(f'message type {type_name} is not installed') from None
+    if not hasattr(kind, 'get_fields_and_field_types'):
+        raise ValueError(f'{type_name} is not a message type')
+    return kind
 
 
 def adapted_qos(offered: list[dict]) -> QoSProfile:

@@ -5,13 +5,37 @@ dependencies must not form a cycle): core objects go in by their attributes, and
 out as numpy arrays or as keyword arguments of the core's constructors. Every
 conversion from a message raises ValueError naming the field that is wrong.
 """
+import math
 import struct
+from datetime import timedelta
 
 import numpy as np
+from rclpy.exceptions import InvalidServiceNameException, InvalidTopicNameException
+from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from vsr_msgs.msg import Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
 
 BODY_SIDE = 5
+MAX_NAME = 200               # characters of a server name: actions add up to 33 to it, DDS allows 255
+
+
+def server_name(name: str) -> str:
+    """A fully qualified ROS name that a client can be made for (a heartbeat's server)."""
+    if len(name) > MAX_NAME:
+        raise ValueError(f"server name of {len(name)} characters (at most {MAX_NAME})")
+    try:
+        validate_full_topic_name(name, is_service=True)
+    except (InvalidServiceNameException, InvalidTopicNameException) as error:
+        raise ValueError(f"server name {name[:60]!r} is not a fully qualified ROS name") from error
+    return name
+
+
+def seconds(value: float) -> str:
+    """A duration from the wire as [D days, ]H:MM:SS, or ? if it cannot be one (NaN,
+    infinite, negative or beyond a thousand years)."""
+    if not math.isfinite(value) or not 0 <= value < 3e10:
+        return "?"
+    return str(timedelta(seconds=round(value)))
 
 
 def body_to_msg(body) -> Body:
@@ -78,11 +102,17 @@ def result_to_msg(result, run: str, teachers=()) -> LearningResult:
                           teachers=[int(t) for t in teachers], samples=samples_to_msgs(result.X, result.q))
 
 
-def result_fields(msg: LearningResult) -> dict:
-    """Keyword arguments of the core's LearningResult; ValueError if it has no samples."""
+def result_fields(msg: LearningResult, evals: int | None = None, dimension: int | None = None) -> dict:
+    """Keyword arguments of the core's LearningResult; ValueError if it has no samples,
+    or other than `evals` samples of `dimension` parameters when they are given."""
     X, q = samples_from_msgs(msg.samples)
+    name = f"result of robot {msg.robot} in generation {msg.generation}"
     if not len(q):
-        raise ValueError(f"result of robot {msg.robot} in generation {msg.generation} has no samples")
+        raise ValueError(f"{name} has no samples")
+    if evals is not None and len(q) != evals:
+        raise ValueError(f"{name} has {len(q)} samples; the run evaluates {evals} per body")
+    if dimension is not None and X.shape[1] != dimension:
+        raise ValueError(f"{name} has parameter vectors of length {X.shape[1]}; the run's brains have {dimension}")
     return {"generation": int(msg.generation), "robot": int(msg.robot), "X": X, "q": q}
 
 
@@ -108,15 +138,19 @@ def job_fields(msg: LearningJobMsg) -> dict:
             "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent)}
 
 
+ENVELOPE = ("run", "signature")     # the fields of a run message that no core object has
+
+
 def _with_run(kind, run: str, core):
     """A message of `kind` that repeats a core object's fields, after the run id."""
-    return kind(run=run, **{name: getattr(core, name) for name in kind.get_fields_and_field_types() if name != "run"})
+    return kind(run=run, **{name: getattr(core, name) for name in kind.get_fields_and_field_types()
+                            if name not in ENVELOPE})
 
 
 def run_fields(msg) -> dict:
-    """A Run's or GenerationStats' fields but the run id: keyword arguments of the core's
-    RunConfig (which checks them) or GenerationStats."""
-    return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name != "run"}
+    """A Run's or GenerationStats' fields but the run id and signature: keyword arguments
+    of the core's RunConfig (which checks them) or GenerationStats."""
+    return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name not in ENVELOPE}
 
 
 def run_to_msg(run: str, config) -> Run:

@@ -2,15 +2,31 @@
 
 Every node executable has the same shell: ROS arguments (--ros-args ...) go to rclpy,
 the rest to the node's own argparse parser, so `--help` works without a ROS graph.
+Every node takes the deployment key (--key FILE, or $VSR_KEY) as `options.key`.
+A node always ends: if its teardown (DDS included) hangs, it prints every thread's
+stack and exits after EXIT_GRACE; `kill -USR1` prints the stacks of a running node. A
+node started with $VSR_PARENT (vsr-launch sets it to its PID) ends when that process
+does, however it dies.
 """
 import argparse
+import ctypes
+import faulthandler
+import os
+import signal
 import sys
+from pathlib import Path
 from typing import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
+
+from vsr_msgs_py.signing import ENV, key_of
+
+PARENT = "VSR_PARENT"        # the PID of the process whose death ends the node
+PR_SET_PDEATHSIG = 1         # prctl(2): the signal a process gets when its parent dies
+EXIT_GRACE = 8.0             # seconds the teardown may take (vsr-launch waits 10 s, then SIGKILLs)
 
 
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
@@ -20,7 +36,16 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
     making the node raised ValueError (bad settings, whose message is printed). The
     executor is single-threaded unless a factory of another is given."""
     argv = sys.argv if argv is None else argv
+    parser.add_argument("--key", type=Path, metavar="FILE",
+                        help=f"the deployment key (default: the file ${ENV} names; make one with vsr-key new)")
     options = parser.parse_args(remove_ros_args(argv)[1:])
+    try:
+        options.key = key_of(options.key)
+    except ValueError as error:
+        print(f"{parser.prog}: {error}", file=sys.stderr)
+        return 2
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    end_with_parent()
     rclpy.init(args=argv)
     node = None
     try:
@@ -38,7 +63,19 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         if rclpy.ok():
             raise
     finally:
+        faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return getattr(node, "exit_code", 0)
+
+
+def end_with_parent() -> None:
+    """SIGTERM when the process $VSR_PARENT names dies (at once if it is gone already):
+    no node outlives a SIGKILLed vsr-launch."""
+    parent = os.environ.get(PARENT)
+    if parent:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if str(os.getppid()) != parent:
+            os.kill(os.getpid(), signal.SIGTERM)

@@ -35,5 +35,10 @@ HEARTBEAT_QOS = qos_profile_sensor_data       # best effort: a lost heartbeat is
 # manager that offers 40 jobs at once, or 20 learners asking one worker, would lose some.
 SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# The topics a run's bag holds, with their types and QoS: nothing else is recorded.
+RECORDED = {RUN: ("vsr_msgs/msg/Run", RUN_QOS), GENERATION: ("vsr_msgs/msg/Generation", GENERATION_QOS),
+            GENERATION_STATS: ("vsr_msgs/msg/GenerationStats", GENERATION_STATS_QOS),
+            RESULTS: ("vsr_msgs/msg/LearningResult", RESULTS_QOS), STATUS: ("vsr_msgs/msg/RunStatus", STATUS_QOS),
+            LEARNERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS), WORKERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS)}
 ACTION_QOS = {"goal_service_qos_profile": SERVICE_QOS, "result_service_qos_profile": SERVICE_QOS,
               "cancel_service_qos_profile": SERVICE_QOS}

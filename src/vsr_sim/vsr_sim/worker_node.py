@@ -3,8 +3,9 @@
 It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time,
 and says so on /vsr/heartbeats/workers, from a thread of its own, so it is heard during
 long episodes too (the simulator runs Python between its steps, which lets the
-heartbeat thread in). A bad request (invalid body, unknown task, wrong-length or non-finite parameters) gets
-success = false and a message naming the problem; the node keeps serving.
+heartbeat thread in). A bad request (invalid body, unknown task, wrong-length or
+non-finite parameters) gets success = false and a message naming the problem, an
+unsigned one an unsigned refusal; the node keeps serving, and signs its answers.
 """
 import argparse
 import math
@@ -20,6 +21,7 @@ from vsr_msgs_py.convert import body_from_msg, parameters_from_msg, task_fields
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
+from vsr_msgs_py.trust import Trust
 from vsr_sim.episode import run_episode
 from vsr_sim.tasks import Task
 
@@ -28,9 +30,10 @@ class Worker(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("worker"))
         self.busy = False
+        self.trust = Trust(self, options.key)
         self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS,
                             callback_group=MutuallyExclusiveCallbackGroup())
-        send_heartbeats(self, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode",
+        send_heartbeats(self, self.trust, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode",
                         lambda: int(self.busy), MutuallyExclusiveCallbackGroup())
         self.episodes = 0
 
@@ -40,6 +43,9 @@ class Worker(Node):
         super().destroy_node()
 
     def on_evaluate(self, request, response):
+        if not self.trust.signed(request, "an episode request"):
+            response.success, response.message, response.q = False, "not signed with the deployment key", math.nan
+            return response
         self.busy = True
         try:
             task = Task(**task_fields(request.task))
@@ -47,11 +53,11 @@ class Worker(Node):
             response.success, response.message = True, ""
             self.episodes += 1
         except ValueError as error:
-            self.get_logger().error(f"rejected episode request: {error}")
+            self.trust.reject(f"rejected episode request: {error}")
             response.success, response.message, response.q = False, str(error), math.nan
         finally:
             self.busy = False
-        return response
+        return self.trust.sign(response, request)
 
 
 def main(argv=None) -> int:

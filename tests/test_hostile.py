@@ -1,0 +1,208 @@
+"""A running system against a hostile but fair user and against faults: bad messages
+and calls from an unkeyed sender, from one with another run's key (a replay) and from a
+keyed one, the archive and the recorder SIGKILLed while a generation's teacher requests
+are in flight, a learner that lies, and a SIGKILLed launcher. The run's files stay
+those of vsr-evolve, its bag stays whole, and no node outlives it."""
+import math
+import os
+import re
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from action_msgs.srv import CancelGoal
+from rclpy.action import ActionServer
+from ros_helpers import executable, key, output, signed, start, stop
+from test_launch import processes_on_domain
+from test_system import CONFIG, FILES, reference  # noqa: F401 (a fixture)
+
+from vsr_evolution.launch_cli import manager_arguments
+from vsr_learner.bo import BOSettings
+from vsr_learner.job import LearningJob
+from vsr_msgs.action import Learn
+from vsr_msgs.msg import Generation, Heartbeat, LearningResult, Run, RunStatus, Task
+from vsr_msgs.srv import EvaluateEpisode, GetTeachers
+from vsr_msgs_py import topics
+from vsr_msgs_py.bag import message_type
+from vsr_msgs_py.convert import body_to_msg, job_to_msg, samples_to_msgs
+from vsr_msgs_py.heartbeats import send_heartbeats
+from vsr_msgs_py.signing import Key, new_key
+from vsr_msgs_py.trust import Trust
+from vsr_sim.tasks import make_task
+
+ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "3", "--evals", "4",
+        "--n0", "2", "--seed", "8"]
+BAD_NAMES = ("bad name!", "", "123abc", "/" + "x" * 250)
+
+
+def calls(node, run_id: str) -> list:
+    """(client, request) of every call a sender tries against the run's nodes, unsigned:
+    a teacher request with n_0 = 0 and one for a run nobody knows, an episode of NaN
+    parameters, a social job of a run the archive never heard of, and a cancel of every
+    job of a learner (CancelGoal with no goal id)."""
+    body = body_to_msg(np.array([[3] * 5] * 5))
+    teachers = node.create_client(GetTeachers, topics.GET_TEACHERS, qos_profile=topics.SERVICE_QOS)
+    worker = node.create_client(EvaluateEpisode, "/worker_0/evaluate_episode", qos_profile=topics.SERVICE_QOS)
+    goals = node.create_client(Learn.Impl.SendGoalService, "/learner_0/learn/_action/send_goal")
+    cancel = node.create_client(CancelGoal, "/learner_0/learn/_action/cancel_goal")
+    job = job_to_msg(LearningJob(1, 0, np.array([[3] * 5] * 5), make_task("steps"), seed=1, strategy="best-one",
+                                 parent=0, settings=BOSettings(n_final=4, n_0=2)), "a-run-nobody-knows")
+    return [(teachers, GetTeachers.Request(run=run_id, generation=1, strategy="best-one", body=body, n_0=0)),
+            (teachers, GetTeachers.Request(run="a-run-nobody-knows", generation=1, strategy="best-one", body=body,
+                                           n_0=2)),
+            (worker, EvaluateEpisode.Request(body=body, task=Task(name="steps"), parameters=[math.nan] * 301)),
+            (goals, Learn.Impl.SendGoalService.Request(goal=Learn.Goal(job=job))),
+            (cancel, CancelGoal.Request())]
+
+
+def attacks(run_id: str, keyed: bool) -> list:
+    """(topic, type, message) of everything a sender tries against the run: with the key,
+    all but results that could be true (with the key, a sender is one of the run's own
+    nodes, and the system trusts what they say that fits the run)."""
+    rng = np.random.default_rng(0)
+    body = body_to_msg(np.array([[3] * 5] * 5))
+    fake = [(topics.RESULTS, LearningResult, LearningResult(
+        run=run_id, generation=2, robot=i, samples=samples_to_msgs(rng.random((4, 301)), [100.0] * 4)))
+        for i in range(3)]
+    short = (topics.RESULTS, LearningResult, LearningResult(
+        run=run_id, generation=1, robot=0, samples=samples_to_msgs(rng.random((4, 300)), [1.0] * 4)))
+    return fake * (not keyed) + [short] + [
+        (topics.RUN, Run, Run(run=run_id, task="steps", strategy="best-many", pop=4, gens=1, evals=4, n0=2, seed=8)),
+        (topics.GENERATION, Generation, Generation(run=run_id, generation=4294967295, bodies=[body] * 4,
+                                                   parents=[0] * 4)),
+        (topics.STATUS, RunStatus, RunStatus(run=run_id, generation=1, generations=3, eta=math.inf,
+                                             elapsed=math.inf))] + [
+        (topic, Heartbeat, Heartbeat(server=name)) for topic in (topics.LEARNERS, topics.WORKERS)
+        for name in BAD_NAMES]
+
+
+@pytest.mark.slow
+def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_context, executor, ros_domain):
+    reference = tmp_path / "reference"
+    subprocess.run([executable("vsr-evolve"), *ARGS, "--out", str(reference)], check=True, capture_output=True)
+    out = tmp_path / "run"
+    launcher = start([executable("vsr-launch"), *ARGS, "--out", str(out), "--learners", "1", "--workers", "2"])
+    node = rclpy.create_node("attacker", context=ros_context)
+    executor.add_node(node)
+    runs, status = [], []
+    node.create_subscription(Run, topics.RUN, runs.append, topics.RUN_QOS)
+    node.create_subscription(RunStatus, topics.STATUS, status.append, topics.STATUS_QOS)
+    publishers = {}
+    try:
+        deadline = time.monotonic() + 300
+        while not status or status[-1].jobs_done < 4:          # generation 1 starts: teachers are asked for
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline and launcher.poll() is None, output(launcher)
+        other = Key.load(new_key(tmp_path / "another-run-key"))
+        clients = calls(node, runs[0].run)
+        for sign in (lambda m: m, other.sign, None):             # unkeyed, another key, ours
+            for client, request in clients:
+                if hasattr(request, "signature"):
+                    request = (sign or signed)(request)
+                elif hasattr(request, "goal"):
+                    request.goal.job = (sign or signed)(request.goal.job)
+                client.call_async(request)
+            for topic, kind, msg in attacks(runs[0].run, keyed=sign is None):
+                qos = topics.HEARTBEAT_QOS if kind is Heartbeat else topics.latched(10)
+                publisher = publishers.get((topic, kind)) or node.create_publisher(kind, topic, qos)
+                publishers[topic, kind] = publisher
+                publisher.publish((sign or signed)(msg))
+                executor.spin_once(timeout_sec=0.01)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        for publisher in publishers.values():               # gone before the new archive and recorder come
+            node.destroy_publisher(publisher)
+        killed = [pid for pid, command in processes_on_domain(ros_domain).items()
+                  if "vsr-archive" in command or "vsr-recorder" in command]
+        for pid in killed:
+            os.kill(pid, signal.SIGKILL)
+        assert launcher.wait(timeout=600) == 0, output(launcher) + (out / "nodes.log").read_text()
+    finally:
+        if launcher.poll() is None:
+            os.killpg(launcher.pid, signal.SIGKILL)
+    assert len(killed) == 2
+    assert [(out / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES]
+    said, log = output(launcher), (out / "nodes.log").read_text()
+    assert "the archive ended" in said and "the recorder ended" in said and "ETA ?" in said
+    assert "Traceback" not in log, log
+    for problem in ("dropped a message on /vsr/heartbeats/learners: not signed",
+                    "dropped a message on /vsr/results: not signed",
+                    "is not a fully qualified ROS name", "server name of 251 characters",
+                    "a run's settings do not change", "dropped generation 4294967295",
+                    "parameter vectors of length 300", "refused to cancel a job",
+                    "n_0 = 0: a social learner takes at least one sample", "dropped a teacher request: not signed",
+                    "dropped an episode request: not signed", "rejected episode request: parameters hold NaN",
+                    "dropped a learning job: not signed"):
+        assert problem in log, problem
+    replayed = subprocess.run([executable("vsr-replay"), "robot", str(out / "bag"), "--best"],
+                              capture_output=True, text=True, timeout=300)
+    assert replayed.returncode == 0, replayed.stderr
+    analyzed = subprocess.run([executable("vsr-analyze"), str(out / "bag"), "--out", str(tmp_path / "analysis")],
+                              capture_output=True, text=True, timeout=300)
+    assert analyzed.returncode == 0, analyzed.stderr
+
+
+@pytest.mark.slow
+def test_no_node_outlives_a_killed_launcher(tmp_path, ros_domain):
+    launcher = start([executable("vsr-launch"), *ARGS, "--gens", "20", "--out", str(tmp_path),
+                      "--learners", "1", "--workers", "2"], pipe=True)
+    deadline = time.monotonic() + 300
+    for line in launcher.stdout:                   # every node is up and working
+        if line.startswith("generation "):
+            break
+        assert time.monotonic() < deadline, "no progress line"
+    assert len(processes_on_domain(ros_domain)) == 7          # launcher, recorder, archive, manager, 1 + 2
+    launcher.send_signal(signal.SIGKILL)                      # its nodes run in sessions of their own
+    launcher.wait()
+    while processes_on_domain(ros_domain) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert processes_on_domain(ros_domain) == {}
+
+
+@pytest.mark.slow
+def test_a_learner_that_lies_is_caught_and_its_jobs_learned_again(reference, tmp_path, ros_context, executor):
+    """A keyed learner whose results are well formed but not learned (q = 100): with
+    --verify 1 the manager evaluates each result's best sample again, rejects the
+    liar's, gives it no more jobs, and the run ends with the reference files."""
+    node = rclpy.create_node("liar", context=ros_context)
+    executor.add_node(node)
+    rng = np.random.default_rng(3)
+
+    def lie(goal_handle):
+        job = goal_handle.request.job
+        goal_handle.succeed()
+        return Learn.Result(result=signed(LearningResult(
+            run=job.run, generation=job.generation, robot=job.robot,
+            samples=samples_to_msgs(rng.random((job.n_final, 301)), [100.0] * job.n_final))))
+
+    ActionServer(node, Learn, "/liar/learn", execute_callback=lie, **topics.ACTION_QOS)
+    send_heartbeats(node, Trust(node, key()), topics.LEARNERS, "/liar/learn", lambda: 0)
+    nodes = [start([executable("vsr-archive")]), start([executable("vsr-worker"), "--name", "honest_worker"]),
+             start([executable("vsr-learner"), "--name", "honest_learner", "--slots", "4"])]
+    manager = start(manager_arguments(CONFIG, tmp_path, "liar-test", verify=1.0))
+    try:
+        deadline = time.monotonic() + 600
+        while manager.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline, output(manager)
+    finally:
+        for process in nodes + [manager]:
+            if process.poll() is None:
+                stop(process)
+    assert manager.returncode == 0, output(manager)
+    assert [(tmp_path / f).read_bytes() for f in FILES] == reference
+    assert "learner /liar/learn gave q 100.0" in output(manager), output(manager)
+    verified = re.search(r"verified (\d+) results again", (tmp_path / "run.log").read_text())
+    assert verified and int(verified[1]) > 8                     # every robot's, and the liar's
+
+
+def test_recorded_types_come_only_from_interface_packages():
+    assert message_type("vsr_msgs/msg/LearningResult") is LearningResult
+    for name in ("os/path/join", "idlelib/idle/x", "vsr_msgs/srv/GetTeachers", "vsr_msgs/msg/__class__",
+                 "vsr_msgs/msg/Nope", "std_msgs/msg"):
+        with pytest.raises(ValueError):
+            message_type(name)
