@@ -23,13 +23,14 @@ def executable(name: str) -> str:
     return os.path.join(sys.prefix, "bin", name)
 
 
-def start(args, pipe=False):
+def start(args, pipe=False, env=None):
     """A node (or any program) in its own process group, its output kept in a file (a
     pipe nobody reads would block a talkative node) that `output` reads, or with
-    `pipe`, in `process.stdout` for a test that reads it as it comes."""
+    `pipe`, in `process.stdout` for a test that reads it as it comes; `env` adds to
+    the environment."""
     log = None if pipe else tempfile.TemporaryFile("w+")
     process = subprocess.Popen(args, stdout=log or subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                               start_new_session=True)
+                               start_new_session=True, env=os.environ | (env or {}))
     process.log = log
     return process
 

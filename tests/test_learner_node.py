@@ -1,6 +1,11 @@
 """The learner node in its own process, with a real worker: a job is learned exactly
-as the core learns it; a bad job is aborted with a message and the node keeps serving."""
+as the core learns it; a bad job is aborted with a message and the node keeps serving;
+a learner busy with long BO steps is still heard."""
+import signal
+import time
+
 import numpy as np
+import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
@@ -9,7 +14,11 @@ from ros_helpers import executable, key, output, signed, start, stop
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, run_job
 from vsr_msgs.action import Learn
+from vsr_msgs.msg import Heartbeat
+from vsr_msgs_py import topics
 from vsr_msgs_py.convert import job_to_msg, result_fields
+from vsr_msgs_py.heartbeats import Servers
+from vsr_msgs_py.trust import Trust
 from vsr_sim import body as vbody
 from vsr_sim.tasks import make_task
 
@@ -88,3 +97,37 @@ def test_learner_node(ros_context, executor):
             assert stop(process) == 0, output(process)
     assert "refused to cancel a job" in output(processes[1])
     assert "dropped a learning job: not signed" in output(processes[1])
+
+
+@pytest.mark.slow
+def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor):
+    """BO steps of 15 s (a test-only delay) leave the heartbeats alone; SIGSTOP silences them."""
+    processes = [start([executable("vsr-worker"), "--name", "busy_test_worker"]),
+                 start([executable("vsr-learner"), "--name", "busy_learner"], env={"VSR_TEST_STEP_DELAY": "15"})]
+    try:
+        node = rclpy.create_node("busy_watch", context=ros_context)
+        executor.add_node(node)
+        servers = Servers(node, Trust(node, key()), topics.LEARNERS)
+        heard = []
+        node.create_subscription(Heartbeat, topics.LEARNERS, lambda beat: heard.append(time.monotonic()),
+                                 topics.HEARTBEAT_QOS)
+        client = ActionClient(node, Learn, "/busy_learner/learn")
+        assert client.wait_for_server(timeout_sec=60)
+        job = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
+                          settings=BOSettings(n_final=1, n_0=1), strategy="individual")
+        started = time.monotonic()
+        answer = learn(executor, client, job_to_msg(job, "busy-test"))
+        during = [t for t in heard if t >= started] + [time.monotonic()]
+        assert time.monotonic() - started >= 30                      # two steps of 15 s
+        assert np.array_equal(result_fields(answer.result)["q"], run_job(job).q)
+        assert max(np.diff(during)) < topics.HEARTBEAT_PERIOD * 3, np.diff(during)
+        assert "/busy_learner/learn" in servers.alive()
+        processes[1].send_signal(signal.SIGSTOP)
+        deadline = time.monotonic() + topics.HEARTBEAT_TIMEOUT + 5
+        while "/busy_learner/learn" in servers.alive() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert "/busy_learner/learn" not in servers.alive()
+        processes[1].send_signal(signal.SIGCONT)
+    finally:
+        for process in processes:
+            assert stop(process) == 0, output(process)

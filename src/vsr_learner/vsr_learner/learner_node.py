@@ -4,7 +4,9 @@ their episodes evaluated by the simulation workers it hears from.
 It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
 time (more are rejected, so the manager offers them elsewhere). Each goal runs the
 core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
-back, the generator gives the next sample. Social learners first fetch L_0 from the
+back, the generator gives the next sample. BO steps (seconds each with the paper's
+budget) run one at a time on a thread of their own, so the executor goes on sending
+heartbeats and episodes meanwhile: a busy learner is never taken for gone. Social learners first fetch L_0 from the
 sample archive; a request it does not answer in ARCHIVE_TIMEOUT is sent again (an
 archive may be restarted), and a job whose teachers do not come in --patience seconds
 is aborted (so a job of a run the archive never heard of frees its slot). Workers are found by their heartbeats; a learner sends each worker one
@@ -14,11 +16,12 @@ with the deployment key; goals are never cancelled (a cancel could come from any
 and the manager never cancels: a job it no longer needs ends as a duplicate).
 """
 import argparse
+import os
+import time
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import time
-
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -39,6 +42,8 @@ from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
 from vsr_sim.tasks import Task
 
+# Test-only: seconds every BO step sleeps first (a learner whose steps are slow).
+STEP_DELAY = float(os.environ.get("VSR_TEST_STEP_DELAY", "0"))
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
 ARCHIVE_TIMEOUT = 10.0       # seconds an archive request may go unanswered before it is sent again
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
@@ -119,6 +124,8 @@ class Learner(Node):
             raise ValueError(f"--slots must be >= 1 and --patience > 0, got {options.slots} and {options.patience}")
         self.slots, self.patience = options.slots, options.patience
         self.learning: set[tuple] = set()         # (run, generation, robot) of the jobs it holds
+        self.bo = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bo")
+        self.wake = self.create_guard_condition(lambda: None)   # a step is done: the executor resumes its job
         self.active = 0
         self.trust = Trust(self, options.key)
         group = ReentrantCallbackGroup()
@@ -162,21 +169,45 @@ class Learner(Node):
         if job.strategy in SOCIAL and job.generation > 0:
             teachers, initial = await self._teachers(run_id, job)
         run_ = job_learning(job, initial)
-        x, index, best = next(run_), 0, -np.inf
+        _, x = await self._step(lambda: next(run_))
+        index, best = 0, -np.inf
         while True:
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
             q = await self.workers.evaluate(request)
             index, best = index + 1, max(best, q)
             goal_handle.publish_feedback(Learn.Feedback(samples_done=index, best_q=best))
-            try:
-                x = run_.send(q)
-            except StopIteration as done:
-                samples = done.value
+            done, x = await self._step(lambda: run_.send(q))
+            if done:
+                samples = x
                 break
         goal_handle.succeed()
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
         return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)))
+
+    async def _step(self, step) -> tuple[bool, object]:
+        """(False, what `step()` gives) or (True, the value it finished with), computed on
+        the BO thread while this job waits."""
+        future = Future()
+
+        def work():
+            time.sleep(STEP_DELAY)
+            try:
+                future.set_result((False, step()))
+            except StopIteration as finished:
+                future.set_result((True, finished.value))
+            except Exception as error:           # raised in the job, as if it ran here
+                future.set_result((None, error))
+            self.wake.trigger()
+        self.bo.submit(work)
+        done, value = await future
+        if done is None:
+            raise value
+        return done, value
+
+    def destroy_node(self) -> None:
+        self.bo.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
 
     async def _teachers(self, run_id: str, job: LearningJob):
         """(teachers, samples) from the archive, asked again while it says retry or does
