@@ -45,9 +45,10 @@ def calls(node, run_id: str) -> list:
     job of a learner (CancelGoal with no goal id)."""
     body = body_to_msg(np.array([[3] * 5] * 5))
     teachers = node.create_client(GetTeachers, topics.GET_TEACHERS, qos_profile=topics.SERVICE_QOS)
-    worker = node.create_client(EvaluateEpisode, "/worker_0/evaluate_episode", qos_profile=topics.SERVICE_QOS)
-    goals = node.create_client(Learn.Impl.SendGoalService, "/learner_0/learn/_action/send_goal")
-    cancel = node.create_client(CancelGoal, "/learner_0/learn/_action/cancel_goal")
+    tag = run_id[:8]                                  # vsr-launch's names
+    worker = node.create_client(EvaluateEpisode, f"/worker_{tag}_0/evaluate_episode", qos_profile=topics.SERVICE_QOS)
+    goals = node.create_client(Learn.Impl.SendGoalService, f"/learner_{tag}_0/learn/_action/send_goal")
+    cancel = node.create_client(CancelGoal, f"/learner_{tag}_0/learn/_action/cancel_goal")
     job = job_to_msg(LearningJob(1, 0, np.array([[3] * 5] * 5), make_task("steps"), seed=1, strategy="best-one",
                                  parent=0, settings=BOSettings(n_final=4, n_0=2)), "a-run-nobody-knows")
     return [(teachers, GetTeachers.Request(run=run_id, generation=1, strategy="best-one", body=body, n_0=0)),
@@ -98,6 +99,13 @@ def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_co
             assert time.monotonic() < deadline and launcher.poll() is None, output(launcher)
         other = Key.load(new_key(tmp_path / "another-run-key"))
         clients = calls(node, runs[0].run)
+        for topic, kind, _ in attacks(runs[0].run, keyed=False):
+            qos = topics.HEARTBEAT_QOS if kind is Heartbeat else topics.latched(10)
+            publishers[topic, kind] = publishers.get((topic, kind)) or node.create_publisher(kind, topic, qos)
+        while not (all(p.get_subscription_count() for p in publishers.values())
+                   and all(c.service_is_ready() for c, _ in clients)):   # else the first ones are lost
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline, "the attacker's endpoints did not match the system's"
         for sign in (lambda m: m, other.sign, None):             # unkeyed, another key, ours
             for client, request in clients:
                 if hasattr(request, "signature"):
@@ -106,10 +114,7 @@ def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_co
                     request.goal.job = (sign or signed)(request.goal.job)
                 client.call_async(request)
             for topic, kind, msg in attacks(runs[0].run, keyed=sign is None):
-                qos = topics.HEARTBEAT_QOS if kind is Heartbeat else topics.latched(10)
-                publisher = publishers.get((topic, kind)) or node.create_publisher(kind, topic, qos)
-                publishers[topic, kind] = publisher
-                publisher.publish((sign or signed)(msg))
+                publishers[topic, kind].publish((sign or signed)(msg))
                 executor.spin_once(timeout_sec=0.01)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:

@@ -15,6 +15,7 @@ executables = {
     'replay': 'vsr_evolution.replay_cli:main',
     'analyze': 'vsr_evolution.analyze_cli:main',
     'key': 'vsr_evolution.key_cli:main',
+    'discovery': 'vsr_evolution.discovery_cli:main',
 }
 
 setup(

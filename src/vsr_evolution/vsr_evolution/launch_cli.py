@@ -9,6 +9,10 @@ same ROS_DOMAIN_ID with a copy of it (`ros2 run vsr_learner learner --key FILE`,
 `ros2 run vsr_sim worker --key FILE`). A dead archive or recorder is started again (the
 recorder appends to the bag, and gets what it missed from the latched topics); at the
 end the launcher checks that the bag holds the whole run. The nodes end when it dies.
+Its nodes' names hold the run id's first 8 digits, so launches on one domain never
+clash; `--learners 0 --workers 0` makes a head host (manager, archive, recorder) whose
+learners and workers run elsewhere; `--discovery-server` runs the system without
+multicast, through a Fast DDS discovery server (its own, or one given as HOST:PORT).
 """
 import dataclasses
 import os
@@ -36,6 +40,8 @@ from vsr_msgs_py.trust import Trust
 
 STOP_GRACE = 10.0            # seconds a node has to exit on SIGTERM before SIGKILL
 BAG = "bag"                  # the recorder's bag, inside the run's folder
+DISCOVERY_PORT = 11811       # Fast DDS's default discovery-server port
+DISCOVERY_ENV = "ROS_DISCOVERY_SERVER"
 KEY = "key"                  # the run's own deployment key, inside the run's folder, when none is given
 RESTARTS = 5                 # times the archive or the recorder is started again before the run is stopped
 
@@ -139,6 +145,10 @@ def main(argv=None) -> int:
     parser.add_argument("--verify", type=float, default=EXTRA["verify"], metavar="F",
                         help=f"the fraction of results whose best sample a worker evaluates again before it is "
                              f"accepted (default {EXTRA['verify']}: one episode per verified result)")
+    parser.add_argument("--discovery-server", nargs="?", const="", metavar="HOST:PORT",
+                        help=f"discover nodes through a Fast DDS discovery server instead of multicast: the one "
+                             f"at HOST:PORT, or without one, a server of its own (vsr-discovery) on port "
+                             f"{DISCOVERY_PORT}, which nodes on other hosts reach at this host's address")
     parser.add_argument("--key", type=Path, metavar="FILE",
                         help=f"the deployment key every node signs with (default: ${ENV}, else OUT/{KEY}, "
                              f"made for the run)")
@@ -153,9 +163,14 @@ def main(argv=None) -> int:
                          f"or choose another --out")
     if not 0 <= options.verify <= 1:
         parser.error(f"--verify is a fraction of the results, in [0, 1]; got {options.verify}")
-    if options.learners < 1 or options.workers < 1:
-        parser.error("--learners and --workers must be >= 1")
-    slots = options.slots or default_slots(config.pop, options.learners, options.workers)
+    if options.learners < 0 or options.workers < 0:
+        parser.error("--learners and --workers must be >= 0")
+    slots = options.slots or (options.learners and default_slots(config.pop, options.learners, options.workers))
+    server, own = options.discovery_server, options.discovery_server == ""
+    if own:
+        server = f"127.0.0.1:{DISCOVERY_PORT}"
+    elif server is not None and (server.count(":") != 1 or not server.rsplit(":", 1)[1].isdigit()):
+        parser.error(f"--discovery-server takes HOST:PORT, got {server!r}")
     options.out.mkdir(parents=True, exist_ok=True)
     try:
         key_file = the_key(options.key, options.out)
@@ -163,25 +178,36 @@ def main(argv=None) -> int:
         parser.error(str(error))
     log = open(options.out / "nodes.log", "a" if options.resume else "w")
     children = os.environ | {PARENT: str(os.getpid())}     # each node ends when this process does
+    if server is not None:                                 # this process and every node it starts
+        os.environ[DISCOVERY_ENV] = children[DISCOVERY_ENV] = server
+    own_server = [subprocess.Popen([_executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], stdout=log,
+                                   stderr=subprocess.STDOUT, start_new_session=True, env=children)] if own else []
+    tag = run_id[:8]
 
-    def start(args):
-        return subprocess.Popen(args[:1] + ["--key", str(key_file)] + args[1:], stdout=log,
+    def start(args, *ros_args):
+        return subprocess.Popen(args[:1] + ["--key", str(key_file)] + args[1:] + list(ros_args), stdout=log,
                                 stderr=subprocess.STDOUT, start_new_session=True, env=children)
 
     bag = options.out / BAG
-    record = [] if options.no_record else [_executable("vsr-recorder"), "--out", str(bag), "--run", run_id]
+    record = [] if options.no_record else [_executable("vsr-recorder"), "--out", str(bag), "--run", run_id,
+                                           "--name", f"recorder_{tag}"]
     # A resumed run's recorder starts once the manager has read the bag and published the
     # run (it would otherwise find the file being appended); what the manager publishes
     # meanwhile is latched, so none of it is lost.
     recorder = start(record) if record and not options.resume else None
-    archive = start([_executable("vsr-archive")])
-    processes = [archive]
-    processes += [start([_executable("vsr-worker"), "--name", f"worker_{i}"]) for i in range(options.workers)]
-    processes += [start([_executable("vsr-learner"), "--name", f"learner_{i}", "--slots", str(slots)])
+    archive_args = [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{tag}"]
+    archive = start(archive_args)
+    processes = own_server + [archive]
+    processes += [start([_executable("vsr-worker"), "--name", f"worker_{tag}_{i}"]) for i in range(options.workers)]
+    processes += [start([_executable("vsr-learner"), "--name", f"learner_{tag}_{i}", "--slots", str(slots)])
                   for i in range(options.learners)]
     manager = start(manager_arguments(config, options.out, run_id, options.resume and options.out / BAG,
-                                      verify=options.verify))
+                                      verify=options.verify), "-r", f"__node:=manager_{tag}")
     processes.append(manager)
+    if not options.learners or not options.workers:
+        print(f"no {'learners' if not options.learners else 'workers'} here: the run waits for those of other "
+              f"hosts (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
+              f"{', ROS_DISCOVERY_SERVER=' + server if server else ''}, --key {key_file})", flush=True)
 
     rclpy.init()
     node = rclpy.create_node("launcher")
@@ -216,7 +242,7 @@ def main(argv=None) -> int:
             if archive.poll() is not None:
                 again("archive", archive)
                 processes.remove(archive)
-                archive = start([_executable("vsr-archive")])
+                archive = start(archive_args)
                 processes.insert(0, archive)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True

@@ -30,6 +30,7 @@ from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
 
+SILENCE = 30.0               # seconds after which a recorder that has heard nothing of its run says so
 KEPT = 1000                  # messages of a topic that may wait for the recorder (a generation's results)
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
 FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
@@ -61,6 +62,7 @@ class Recorder(Node):
             self.create_subscription(self.kinds[name], name,
                                      lambda data, info, topic=name: self.on_message(topic, data, info), kept, raw=True)
         self.create_timer(FLUSH_PERIOD, self.flush)
+        self.silence = self.create_timer(SILENCE, self.nothing_yet) if options.run else None
         self.get_logger().info(f"recording {', '.join(topics.RECORDED)} into {options.out}"
                                + (f" (run {options.run})" if options.run else ""))
 
@@ -133,6 +135,13 @@ class Recorder(Node):
         if self.finished and last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
             self.get_logger().info(f"run {self.only} is recorded to its end")
             self.context.try_shutdown()
+
+    def nothing_yet(self) -> None:
+        self.destroy_timer(self.silence)
+        if self.config is None:
+            self.get_logger().error(
+                f"nothing of run {self.only} recorded in {SILENCE:.0f} s: its manager is not heard. Is it on this "
+                f"ROS_DOMAIN_ID, with the same key, and (without multicast) the same ROS_DISCOVERY_SERVER?")
 
     def flush(self) -> None:
         if self.dirty:

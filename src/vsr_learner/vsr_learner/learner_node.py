@@ -139,8 +139,8 @@ class Learner(Node):
 
     def on_goal(self, goal) -> GoalResponse:
         job = (goal.job.run, goal.job.generation, goal.job.robot)
-        if self.active >= self.slots or job in self.learning or not self.trust.signed(goal.job, "a learning job"):
-            return GoalResponse.REJECT                   # full, the same job again (a replay), or not ours
+        if not self.trust.signed(goal.job, "a learning job") or self.active >= self.slots or job in self.learning:
+            return GoalResponse.REJECT                   # not ours, full, or the same job again (a replay)
         self.active += 1
         self.learning.add(job)
         return GoalResponse.ACCEPT
