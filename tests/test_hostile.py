@@ -132,7 +132,8 @@ def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_co
     assert len(killed) == 2
     assert [(out / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES]
     said, log = output(launcher), (out / "nodes.log").read_text()
-    assert "the archive ended" in said and "the recorder ended" in said and "ETA ?" in said
+    assert "the archive ended" in said and "the recorder ended" in said
+    assert "jobs 0/0" in said and "elapsed ?, ETA ?" in said          # the keyed sender's infinite status
     assert "Traceback" not in log, log
     for problem in ("dropped a message on /vsr/heartbeats/learners: not signed",
                     "dropped a message on /vsr/results: not signed",
