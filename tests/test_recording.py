@@ -120,8 +120,11 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
     while flushed(out / "bag", topics.RESULTS) < 4:     # the status can reach us before the recorder has it
         assert time.monotonic() < deadline, "the recorder did not flush the fourth result"
         time.sleep(0.05)
-    for pid in processes_on_domain(ros_domain):
-        os.kill(pid, signal.SIGKILL)      # the whole system at once, recorder too
+    system = processes_on_domain(ros_domain)
+    for pid in system:                    # frozen first: a recorder that outlived its launcher by a moment
+        os.kill(pid, signal.SIGSTOP)      # would close the bag cleanly on its parent-death SIGTERM
+    for pid in system:
+        os.kill(pid, signal.SIGKILL)      # the whole system at once, recorder too, as a power cut
     launcher.wait(timeout=60)
     checked = run("vsr-bag", "check", out / "bag", ok=False)
     assert checked.returncode == 1 and "vsr-bag recover" in checked.stderr and "Traceback" not in checked.stderr
