@@ -1,10 +1,13 @@
 """Test-wide set-up: keep ROS traffic of the tests on this machine, every test on a
 ROS domain of its own, so that no node or latched message of one test reaches another,
 and one deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key()
-signs for the test itself)."""
+signs for the test itself), and vsr-evolve's files made once per session for each
+set of run options the tests compare the system with."""
 import itertools
 import os
 import random
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -46,3 +49,18 @@ def executor(ros_context):
     executor = SingleThreadedExecutor(context=ros_context)
     yield executor
     executor.shutdown()
+
+
+@pytest.fixture(scope="session")
+def evolved(tmp_path_factory):
+    """The folder of a `vsr-evolve` run with the given options, run once per session."""
+    made = {}
+
+    def run(args: list[str]) -> Path:
+        if tuple(args) not in made:
+            out = tmp_path_factory.mktemp("evolved")
+            subprocess.run([os.path.join(sys.prefix, "bin", "vsr-evolve"), *args, "--out", str(out)], check=True,
+                           capture_output=True, timeout=600)
+            made[tuple(args)] = out
+        return made[tuple(args)]
+    return run

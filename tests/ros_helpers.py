@@ -4,6 +4,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 from vsr_msgs_py.signing import ENV, Key
 
@@ -45,11 +46,14 @@ def output(process) -> str:
 
 def stop(process):
     """SIGTERM to the process group; the exit code. A process still there after 30 s
-    is killed, and the test fails with what it printed."""
+    is asked for its stacks (our nodes print them on SIGUSR1), killed, and the test
+    fails with what it printed."""
     os.killpg(process.pid, signal.SIGTERM)
     try:
         return process.wait(timeout=30)
     except subprocess.TimeoutExpired:
+        os.kill(process.pid, signal.SIGUSR1)
+        time.sleep(2)
         os.killpg(process.pid, signal.SIGKILL)
         process.wait()
         raise AssertionError(f"{process.args} did not end on SIGTERM:\n{output(process)}") from None

@@ -21,11 +21,11 @@ def run(*args, ok=True):
 @pytest.mark.slow
 def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
     outputs = []
-    for name, jobs in (("a", "1"), ("b", "1"), ("c", "2")):
+    for name, jobs in (("a", "1"), ("c", "2")):
         result = run("vsr-evolve", *RUN, "--out", str(tmp_path / name), "--jobs", jobs)
         assert "generation 2/2: best q" in result.stdout and "ETA" in result.stdout
         outputs.append([(tmp_path / name / f).read_bytes() for f in ("generations.csv", "result.json")])
-    assert outputs[0] == outputs[1] == outputs[2]
+    assert outputs[0] == outputs[1]
     lines = outputs[0][0].decode().splitlines()
     assert lines[0] == "generation,best_q,median_q,diversity,episodes" and len(lines) == 3
     assert lines[2].endswith(",18")

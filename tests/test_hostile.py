@@ -81,9 +81,9 @@ def attacks(run_id: str, keyed: bool) -> list:
 
 
 @pytest.mark.slow
-def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_context, executor, ros_domain):
-    reference = tmp_path / "reference"
-    subprocess.run([executable("vsr-evolve"), *ARGS, "--out", str(reference)], check=True, capture_output=True)
+def test_attacks_and_killed_archive_and_recorder_change_nothing(evolved, tmp_path, ros_context, executor,
+                                                                ros_domain):
+    evolve = evolved(ARGS)
     out = tmp_path / "run"
     launcher = start([executable("vsr-launch"), *ARGS, "--out", str(out), "--learners", "1", "--workers", "2"])
     node = rclpy.create_node("attacker", context=ros_context)
@@ -130,7 +130,7 @@ def test_attacks_and_killed_archive_and_recorder_change_nothing(tmp_path, ros_co
         if launcher.poll() is None:
             os.killpg(launcher.pid, signal.SIGKILL)
     assert len(killed) == 2
-    assert [(out / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES]
+    assert [(out / f).read_bytes() for f in FILES] == [(evolve / f).read_bytes() for f in FILES]
     said, log = output(launcher), (out / "nodes.log").read_text()
     assert "the archive ended" in said and "the recorder ended" in said
     assert "jobs 0/0" in said and "elapsed ?, ETA ?" in said          # the keyed sender's infinite status

@@ -1,18 +1,15 @@
-"""Starting and stopping the system as a user does: a params file, bad settings, Ctrl-C, a head
-host that discovers its nodes through a discovery server."""
+"""Starting and stopping the system as a user does: a params file, bad settings, Ctrl-C.
+(A head host and nodes on other hosts: test_hosts.py.)"""
 import json
 import os
-import re
 import signal
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import executable, output, start, stop
+from ros_helpers import executable, output, start
 
-SMALL = ["--task", "steps", "--strategy", "best-one", "--pop", "4", "--gens", "2", "--evals", "3", "--n0", "1",
-         "--seed", "4"]
 RUN_YAML = """\
 manager:
   ros__parameters:
@@ -129,31 +126,3 @@ def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
     assert launcher.wait(timeout=60) == 130
     assert "interrupted: stopping the nodes" in output(launcher)
     assert processes_on_domain(ros_domain) == {}
-
-
-@pytest.mark.slow
-def test_a_head_host_without_multicast_runs_with_nodes_started_elsewhere(tmp_path, ros_domain):
-    """`--learners 0 --workers 0 --discovery-server`: manager, archive and recorder only,
-    discovering through a server of their own; a learner and a worker started by hand
-    with ROS_DISCOVERY_SERVER do the work, and the files are vsr-evolve's."""
-    reference = tmp_path / "reference"
-    assert run("vsr-evolve", *SMALL, "--out", str(reference)).returncode == 0
-    out = tmp_path / "head"
-    launcher = start([executable("vsr-launch"), *SMALL, "--out", str(out), "--learners", "0", "--workers", "0",
-                      "--discovery-server"], pipe=True)
-    server = {"ROS_DISCOVERY_SERVER": "127.0.0.1:11811"}
-    remote = [start([executable("vsr-worker"), "--name", "remote_worker"], env=server),
-              start([executable("vsr-learner"), "--name", "remote_learner"], env=server)]
-    try:
-        assert launcher.wait(timeout=600) == 0, output(launcher) + (out / "nodes.log").read_text()
-    finally:
-        for process in remote:
-            stop(process)
-    said = output(launcher)
-    assert "no learners here: the run waits for those of other hosts" in said
-    for name in ("generations.csv", "result.json"):
-        assert (out / name).read_bytes() == (reference / name).read_bytes()
-    log = (out / "nodes.log").read_text()
-    assert "Server is running" in log and "learner /remote_learner/learn joined" in log, log
-    assert re.search(r"\[manager_[0-9a-f]{8}\]", log) and re.search(r"\[recorder_[0-9a-f]{8}\]", log), log
-    assert run("vsr-replay", "robot", str(out / "bag"), "--best").returncode == 0

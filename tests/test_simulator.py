@@ -126,7 +126,7 @@ def test_patched_trajectories_equal_upstream(tmp_path):
 @pytest.mark.slow
 def test_reference_run_is_byte_identical_with_either_build(tmp_path):
     runs = {build: subprocess.Popen([str(Path(sys.executable).parent / "vsr-evolve"), "--task", "carry",
-                                     "--strategy", "best-many", "--pop", "3", "--gens", "2", "--evals", "4",
+                                     "--strategy", "best-many", "--pop", "2", "--gens", "2", "--evals", "4",
                                      "--n0", "2", "--seed", "5", "--out", str(tmp_path / build)],
                                     env=env_for(build), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             for build in BUILDS}

@@ -19,11 +19,9 @@ ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "2
 FILES = ("generations.csv", "result.json")
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reference")
-    subprocess.run([executable("vsr-evolve"), *ARGS, "--out", str(out)], check=True, capture_output=True)
-    return [(out / f).read_bytes() for f in FILES]
+@pytest.fixture
+def reference(evolved):
+    return [(evolved(ARGS) / f).read_bytes() for f in FILES]
 
 
 @pytest.mark.slow

@@ -205,9 +205,10 @@ def main(argv=None) -> int:
                                       verify=options.verify), "-r", f"__node:=manager_{tag}")
     processes.append(manager)
     if not options.learners or not options.workers:
+        reach = f"<this host's address>:{DISCOVERY_PORT}" if own else server
         print(f"no {'learners' if not options.learners else 'workers'} here: the run waits for those of other "
               f"hosts (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
-              f"{', ROS_DISCOVERY_SERVER=' + server if server else ''}, --key {key_file})", flush=True)
+              f"{', ROS_DISCOVERY_SERVER=' + reach if server else ''}, --key {key_file})", flush=True)
 
     rclpy.init()
     node = rclpy.create_node("launcher")

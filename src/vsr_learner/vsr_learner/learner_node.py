@@ -18,6 +18,7 @@ and the manager never cancels: a job it no longer needs ends as a duplicate).
 import argparse
 import os
 import time
+import zlib
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
@@ -68,6 +69,7 @@ class Workers:
         self.clients: dict = {}            # service name -> client
         self.holding: dict = {}            # service name -> (request, future) or None
         self.queue: deque = deque()
+        self.turn = zlib.crc32(node.get_name().encode())
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
 
     def evaluate(self, request) -> Future:
@@ -92,13 +94,21 @@ class Workers:
         self.dispatch()
 
     def dispatch(self) -> None:
-        for name, client in self.clients.items():
+        """Round robin over the free workers from the one after the last served, starting
+        where the node's name says: learners that heard the workers in the same order
+        would otherwise all crowd the first ones (bench/scale.py)."""
+        names = list(self.clients)
+        start = self.turn
+        for k in range(len(names)):
             if not self.queue:
                 return
-            if self.holding[name] is None and client.service_is_ready():
+            name = names[(start + k) % len(names)]
+            if self.holding[name] is None and self.clients[name].service_is_ready():
                 item = self.queue.popleft()
                 self.holding[name] = item
-                client.call_async(item[0]).add_done_callback(lambda call, n=name, i=item: self.done(n, i, call))
+                self.turn = start + k + 1
+                self.clients[name].call_async(item[0]).add_done_callback(
+                    lambda call, n=name, i=item: self.done(n, i, call))
 
     def done(self, name: str, item, call) -> None:
         if self.holding.get(name) is item:

@@ -3,8 +3,10 @@
 Every node executable has the same shell: ROS arguments (--ros-args ...) go to rclpy,
 the rest to the node's own argparse parser, so `--help` works without a ROS graph.
 Every node takes the deployment key (--key FILE, or $VSR_KEY) as `options.key`.
-A node always ends: if its teardown (DDS included) hangs, it prints every thread's
-stack and exits after EXIT_GRACE; `kill -USR1` prints the stacks of a running node. A
+A node always ends: SIGINT and SIGTERM shut its context down from a thread of its own
+(with rclpy's own handlers, 3 of 40 stops of an archive here once left it spinning), and
+if the stop or the teardown (DDS included) hangs, it prints every thread's stack and
+exits after EXIT_GRACE; `kill -USR1` prints the stacks of a running node. A
 node started with $VSR_PARENT (vsr-launch sets it to its PID) ends when that process
 does, however it dies.
 """
@@ -14,11 +16,13 @@ import faulthandler
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Callable
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -46,7 +50,8 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         return 2
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     end_with_parent()
-    rclpy.init(args=argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals()
     node = None
     try:
         try:
@@ -69,6 +74,24 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
     return getattr(node, "exit_code", 0)
+
+
+def stop_on_signals() -> None:
+    """SIGINT and SIGTERM shut rclpy down from a thread that waits for them (Python's
+    wakeup fd tells it at once, whatever the main thread is doing), and arm the
+    watchdog: a stop that does not end the node in 2 * EXIT_GRACE prints the stacks and
+    exits."""
+    wake, told = os.pipe()
+    os.set_blocking(told, False)
+    signal.set_wakeup_fd(told, warn_on_full_buffer=False)
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: None)    # the work is the thread's
+
+    def stop() -> None:
+        os.read(wake, 1)
+        faulthandler.dump_traceback_later(2 * EXIT_GRACE, exit=True)
+        rclpy.try_shutdown()
+    threading.Thread(target=stop, name="stop", daemon=True).start()
 
 
 def end_with_parent() -> None:

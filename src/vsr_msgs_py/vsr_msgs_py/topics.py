@@ -5,7 +5,7 @@ and nodes that join late still get the recent messages: the run, the last two
 generations and their figures, the last status, and up to 1000 results (more than a
 generation of the paper's runs).
 """
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 RUN = "/vsr/run"                        # vsr_msgs/Run, once when a run starts
 GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
@@ -30,7 +30,12 @@ GENERATION_QOS = latched(2)
 GENERATION_STATS_QOS = latched(2)
 RESULTS_QOS = latched(1000)
 STATUS_QOS = latched(1)
-HEARTBEAT_QOS = qos_profile_sensor_data       # best effort: a lost heartbeat is replaced by the next
+# Best effort: a lost heartbeat is replaced by the next. A topic without keys keeps one
+# history for all its publishers, so its depth must hold a busy reader's backlog of every
+# node's beats: with sensor data's 5, 32 workers' beats overwrote each other and live
+# workers were taken for gone (bench/scale.py).
+HEARTBEAT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE)
 # Services and the services inside actions: DDS keeps only 10 requests by default, and a
 # manager that offers 40 jobs at once, or 20 learners asking one worker, would lose some.
 SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
