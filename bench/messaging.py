@@ -6,6 +6,7 @@ first and the last finished job. Every message is signed, as in the system (a ke
 made for the bench). Prints `round_trips_per_s: X` last. bench/scale.py runs the same
 at cluster size.
 """
+import math
 import os
 import re
 import subprocess
@@ -56,7 +57,8 @@ class Measured:
     episodes: int
     run_seconds: float          # the manager's elapsed time at its last status
     round_trips_per_s: float    # between the first and the last finished job
-    all_busy_after: float       # seconds from the manager's start until every worker had an episode
+    served: int                 # workers that had an episode
+    all_busy_after: float       # seconds from the manager's start until every worker had one
     false_departures: list      # the log lines of live learners or workers taken for gone
 
 
@@ -102,7 +104,7 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
     firsts = [float(t) for t in re.findall(r"^first \S+ (\S+)$", log, re.M)]
     return Measured(episodes=last.episodes, run_seconds=last.elapsed,
                     round_trips_per_s=(last.episodes - first.episodes) / (last.elapsed - first.elapsed),
-                    all_busy_after=max(firsts) - started if len(firsts) == workers else float("inf"),
+                    served=len(firsts), all_busy_after=max(firsts) - started if len(firsts) == workers else math.inf,
                     false_departures=[line for line in log.splitlines() if "fell silent" in line])
 
 

@@ -15,7 +15,8 @@ def main() -> None:
     base = measure(learners=1, workers=2, pop=POP, gens=GENS, evals=EVALS, slots=POP)
     print(f"{scale.episodes} episodes through {LEARNERS} learners and {WORKERS} stand-in workers in "
           f"{scale.run_seconds:.1f} s of run")
-    print(f"every worker had an episode {scale.all_busy_after:.1f} s after the manager started")
+    print(f"{scale.served} of {WORKERS} workers had episodes; the last had its first {scale.all_busy_after:.1f} s "
+          f"after the manager started")
     for line in scale.false_departures:
         print(line)
     print(f"false_departures: {len(scale.false_departures)}")
