@@ -1,6 +1,7 @@
 """Heartbeats: a node that just started beats FAST times a period, so work reaches it
 while discovery settles, then once a period; a node whose executor is busy (back-to-back
-jobs) is still heard after each job, so it is never taken for gone while it works."""
+jobs) is still heard after each job, so it is never taken for gone while it works; and a
+reader hears beats whatever its own executor is doing."""
 import threading
 import time
 
@@ -96,3 +97,21 @@ def test_a_replayed_heartbeat_keeps_no_node_alive(ros_context):
     with pytest.raises(ValueError, match="heard before"):
         servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=3))      # its old life, replayed
     assert servers.alive() == {"/a/learn"}
+
+
+def test_a_reader_whose_executor_never_runs_still_hears_every_beat(ros_context):
+    """The table is kept by a thread of its own: a reader whose executor does not run for
+    longer than the timeout (a CPU-starved manager fell behind 32 workers' beats) still
+    finds a live node alive, and a node it never heard of is not."""
+    reader = rclpy.create_node("starved_reader", context=ros_context)
+    servers = Servers(reader, Trust(reader, key()), TOPIC)
+    sender = rclpy.create_node("alive_sender", context=ros_context)
+    send_heartbeats(sender, Trust(sender, key()), TOPIC, "/alive/learn", lambda: 0)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(sender)
+    threading.Thread(target=executor.spin, daemon=True).start()
+    try:
+        time.sleep(topics.HEARTBEAT_TIMEOUT + 2)
+        assert servers.alive() == {"/alive/learn"}
+    finally:
+        executor.shutdown()

@@ -6,9 +6,11 @@ of a SIGKILLed process for a long time, a silent heartbeat shows it at once.
 import itertools
 import math
 import secrets
+import threading
 import time
 from typing import Callable
 
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from vsr_msgs.msg import Heartbeat
@@ -40,29 +42,53 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
 
 class Servers:
     """The servers heard on a heartbeat topic (signed, with a valid name), with the time
-    each was last heard; `on_new` is called when one is heard that was not alive, so work
-    reaches it at once."""
+    each was last heard; `on_new` is called (on the reader's executor) when one is heard
+    that was not alive, so work reaches it at once.
+
+    The beats are read by a node and an executor of their own, in a thread: a reader
+    whose executor serves many clients, or gets little CPU, takes its messages one per
+    wait cycle, timers first, and fell behind 32 workers' beats (bench/scale.py), so it
+    took live ones for gone."""
 
     def __init__(self, node: Node, trust: Trust, topic: str, group=None, on_new: Callable[[], None] = lambda: None):
         self.last_heard: dict[str, float] = {}
         self.counts: dict[str, tuple[int, int]] = {}      # server -> (boot, sequence) of its newest heartbeat
         self.boots: dict[str, set[int]] = {}              # server -> every boot heard of it
-        self.on_new = on_new
-        trust.subscription(Heartbeat, topic, self._heard, topics.HEARTBEAT_QOS, callback_group=group)
+        self.lock = threading.Lock()
+        self.new = node.create_guard_condition(on_new, callback_group=group)
+        listener = Node(f"{node.get_name()}_{topic.rsplit('/', 1)[-1]}", context=node.context,   # .._workers
+                        use_global_arguments=False)
+        trust.subscription(Heartbeat, topic, self._heard, topics.HEARTBEAT_QOS, node=listener)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(listener)
+        threading.Thread(target=self._listen, args=(executor, node.context), name="heartbeats", daemon=True).start()
+
+    @staticmethod
+    def _listen(executor: SingleThreadedExecutor, context) -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:       # the context ends: so does the listener
+            pass
+        except Exception:
+            if context.ok():                    # else a stop while spin built its wait set (see spin.run)
+                raise
 
     def _heard(self, msg: Heartbeat) -> None:
         now = time.monotonic()
         server = server_name(msg.server)
-        boot, sequence = self.counts.get(server, (None, 0))
-        if msg.boot == boot and msg.sequence <= sequence or msg.boot != boot and msg.boot in self.boots.get(server, ()):
-            raise ValueError(f"a heartbeat of {server} heard before (a replay)")
-        self.counts[server] = (msg.boot, msg.sequence)
-        self.boots.setdefault(server, set()).add(msg.boot)
-        new = now - self.last_heard.get(server, -math.inf) >= topics.HEARTBEAT_TIMEOUT
-        self.last_heard[server] = now
+        with self.lock:
+            boot, sequence = self.counts.get(server, (None, 0))
+            if (msg.boot == boot and msg.sequence <= sequence
+                    or msg.boot != boot and msg.boot in self.boots.get(server, ())):
+                raise ValueError(f"a heartbeat of {server} heard before (a replay)")
+            self.counts[server] = (msg.boot, msg.sequence)
+            self.boots.setdefault(server, set()).add(msg.boot)
+            new = now - self.last_heard.get(server, -math.inf) >= topics.HEARTBEAT_TIMEOUT
+            self.last_heard[server] = now
         if new:
-            self.on_new()
+            self.new.trigger()
 
     def alive(self) -> set[str]:
         now = time.monotonic()
-        return {name for name, heard in self.last_heard.items() if now - heard < topics.HEARTBEAT_TIMEOUT}
+        with self.lock:
+            return {name for name, heard in self.last_heard.items() if now - heard < topics.HEARTBEAT_TIMEOUT}

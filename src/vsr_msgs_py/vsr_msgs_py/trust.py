@@ -52,9 +52,10 @@ class Trust:
         publisher = self.node.create_publisher(kind, topic, qos)
         return lambda msg: publisher.publish(self.key.sign(msg))
 
-    def subscription(self, kind, topic: str, callback: Callable, qos, **options):
-        """A subscription that passes on only signed messages, and keeps serving when the
-        callback raises ValueError (a message that fails its checks: logged, dropped)."""
+    def subscription(self, kind, topic: str, callback: Callable, qos, node: Node | None = None, **options):
+        """A subscription (of our node, or of `node`) that passes on only signed messages,
+        and keeps serving when the callback raises ValueError (a message that fails its
+        checks: logged, dropped)."""
         def take(msg):
             if not self.signed(msg, f"a message on {topic}"):
                 return
@@ -64,4 +65,4 @@ class Trust:
                 self.reject(f"dropped a message on {topic}: {error}")
             except Exception as error:              # a check that does not know this message yet
                 self.reject(f"dropped a message on {topic}: {type(error).__name__}: {error}")
-        return self.node.create_subscription(kind, topic, take, qos, **options)
+        return (node or self.node).create_subscription(kind, topic, take, qos, **options)
