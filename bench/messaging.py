@@ -1,8 +1,8 @@
 """Episode round trips per second through manager, learner and workers, with episodes
-that cost nothing (stand-in workers, for the benches only), so the figure is the
-messaging's own limit. Runs the real archive, manager and learner, a No-BO run, and W
-stand-in workers; the rate is taken from the manager's status messages between the
-first and the last finished job. Every message is signed, as in the system (a key is
+that cost nothing (the real worker node with its episode replaced, for the benches
+only), so the figure is the messaging's own limit. Runs the real archive, manager and
+learner, a No-BO run, and 2 such workers; the rate is taken from the manager's status
+messages between the first and the last finished job. Every message is signed, as in the system (a key is
 made for the bench). Prints `round_trips_per_s: X` last. bench/scale.py runs the same
 at cluster size.
 """

@@ -1,5 +1,5 @@
 """The messaging at cluster size: 1 manager, 8 learners and 32 workers on this machine,
-with episodes that cost nothing (bench/messaging.py's stand-in workers), then the
+with episodes that cost nothing (bench/messaging.py's workers), then the
 messaging bench's own size (1 learner, 2 workers) in the same run as the baseline.
 Prints how long until every worker had an episode, the false departures (live nodes
 taken for gone: must be 0), the baseline's rate, and last `scale_round_trips_per_s: X`.
