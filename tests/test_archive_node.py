@@ -65,7 +65,9 @@ def test_archive_node(ros_context, executor):
         executor.add_node(node)
         generations = Signing(node.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS))
         results = Signing(node.create_publisher(ResultMsg, topics.RESULTS, topics.RESULTS_QOS))
-        run_pub = Signing(node.create_publisher(Run, topics.RUN, topics.RUN_QOS))
+        # Three Runs from one publisher: with the system's depth of 1 (one Run per manager), a
+        # Run the archive had not yet acknowledged was replaced by the next, under load.
+        run_pub = Signing(node.create_publisher(Run, topics.RUN, topics.latched(10)))
         get_teachers = node.create_client(GetTeachers, topics.GET_TEACHERS)
         get_status = node.create_client(ArchiveStatus, topics.ARCHIVE_STATUS)
         assert get_teachers.wait_for_service(timeout_sec=60) and get_status.wait_for_service(timeout_sec=60)
