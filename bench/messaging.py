@@ -30,8 +30,10 @@ def fake_workers(names: list[str]) -> None:
     first episode."""
     import argparse
 
-    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
     from vsr_msgs_py.signing import key_of
+    from vsr_msgs_py.spin import stop_on_signals
     from vsr_sim import worker_node
 
     worker_node.run_episode = lambda body, parameters, task: float(parameters.mean())
@@ -42,8 +44,9 @@ def fake_workers(names: list[str]) -> None:
                 print(f"first {self.get_name()} {time.time()}", flush=True)
             return super().on_evaluate(request, response)
 
-    rclpy.init()
-    executor = MultiThreadedExecutor(num_threads=2 * len(names))     # as each worker's own: 2 threads
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals()                              # as the nodes stop (rclpy's handler once left one spinning)
+    executor = SingleThreadedExecutor()            # as each worker's own
     for name in names:
         executor.add_node(Worker(argparse.Namespace(name=name, key=key_of())))
     try:

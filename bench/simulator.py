@@ -70,8 +70,10 @@ def main() -> int:
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--baseline", type=Path, default=BUILDS / "upstream", help="install to time against")
     parser.add_argument("--candidate", type=Path, default=BUILDS / "patched", help="install to time")
-    parser.add_argument("--bodies", type=int, default=3, help="random bodies per task")
-    parser.add_argument("--brains", type=int, default=2, help="random brains per body")
+    parser.add_argument("--bodies", type=int, default=6, help="random bodies per task (an episode's cost varies with "
+                                                              "its body: with 6 episodes a task, Simple gave 4.3 "
+                                                              "one day and 6.2 another)")
+    parser.add_argument("--brains", type=int, default=4, help="random brains per body")
     options = parser.parse_args()
     if options.worker:
         worker()

@@ -1,7 +1,7 @@
 """Heartbeats: a node that just started beats FAST times a period, so work reaches it
-while discovery settles, then once a period; a node whose executor is busy (back-to-back
-jobs) is still heard after each job, so it is never taken for gone while it works; and a
-reader hears beats whatever its own executor is doing."""
+while discovery settles, then once a period; a node whose executor is blocked by long
+callbacks beats on time, so it is never taken for gone while it works; and a reader
+hears beats whatever its own executor is doing."""
 import threading
 import time
 
@@ -16,14 +16,16 @@ from vsr_msgs_py import topics
 from vsr_msgs_py.heartbeats import FAST, Servers, send_heartbeats
 from vsr_msgs_py.trust import Trust
 
-EPISODE = 0.6                # seconds the busy node's executor is blocked at a time
+BLOCKED = 5.0                # seconds the busy node's executor is blocked at a time
 TOPIC = "/test/heartbeats"
 
 
-def test_a_busy_node_beats_after_every_job(ros_context):
+def test_a_node_whose_executor_is_blocked_beats_every_period(ros_context):
+    """Beats go from a thread of their own: callbacks that block the node's executor for
+    5 s at a time (a long episode, a slow BO step) do not delay them."""
     sender = rclpy.create_node("busy", context=ros_context)
     send_heartbeats(sender, Trust(sender, key()), TOPIC, "/busy/evaluate_episode", lambda: 1)
-    sender.create_timer(0.05, lambda: time.sleep(EPISODE))
+    sender.create_timer(0.05, lambda: time.sleep(BLOCKED))
     listener = rclpy.create_node("listener", context=ros_context)
     heard = []
     listener.create_subscription(Heartbeat, TOPIC, lambda msg: heard.append(time.monotonic()), topics.HEARTBEAT_QOS)
@@ -32,14 +34,14 @@ def test_a_busy_node_beats_after_every_job(ros_context):
     idle.add_node(listener)
     threading.Thread(target=idle.spin, daemon=True).start()
     try:
-        end = time.monotonic() + 12 * EPISODE
+        end = time.monotonic() + 2 * BLOCKED
         while time.monotonic() < end:
             busy.spin_once(timeout_sec=0.1)
     finally:
         busy.shutdown()
         idle.shutdown()
-    assert len(heard) >= 5
-    assert max(np.diff(heard + [end])) < 2 * EPISODE + topics.HEARTBEAT_PERIOD
+    assert len(heard) >= 2 * BLOCKED / topics.HEARTBEAT_PERIOD - 1
+    assert max(np.diff(heard + [end])) < 2 * topics.HEARTBEAT_PERIOD
 
 
 def test_a_new_node_beats_fast_in_its_first_period_only(ros_context):

@@ -1,17 +1,25 @@
 """The distributed system in real processes: the same seed gives the files of vsr-evolve,
-with any number of learners and workers, and when a worker and a learner are killed."""
+with any number of learners and workers, and when a worker and a learner are killed; a
+full learner is not pestered with offers."""
 import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 import rclpy
-from ros_helpers import executable, output, start, stop
+from rclpy.action import ActionServer, GoalResponse
+from rclpy.task import Future
+from ros_helpers import executable, key, output, signed, start, stop
 
 from vsr_evolution.launch_cli import manager_arguments
 from vsr_evolution.run import RunConfig
-from vsr_msgs.msg import RunStatus
+from vsr_msgs.action import Learn
+from vsr_msgs.msg import LearningResult, RunStatus
 from vsr_msgs_py import topics
+from vsr_msgs_py.convert import samples_to_msgs
+from vsr_msgs_py.heartbeats import send_heartbeats
+from vsr_msgs_py.trust import Trust
 
 CONFIG = RunConfig(task="steps", strategy="best-many", pop=4, gens=2, evals=4, n0=2, seed=8)
 ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "2", "--evals", "4",
@@ -60,3 +68,49 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
     assert [(tmp_path / f).read_bytes() for f in FILES] == reference
     log = output(manager)
     assert "kill_learner_0/learn fell silent" in log, log
+
+
+@pytest.mark.slow
+def test_a_full_learner_gets_no_offer_until_one_of_its_jobs_ends(tmp_path, ros_context, executor):
+    """A learner of one slot whose jobs take a second (here, in the test, with made-up
+    results): the manager offers it one job at a time, and after a rejection none until
+    its job ends, so it rejects at most one offer per job, not one per manager tick."""
+    node = rclpy.create_node("one_slot", context=ros_context)
+    executor.add_node(node)
+    rng = np.random.default_rng(5)
+    accepted, rejected, busy = [], [], []
+
+    def on_goal(goal):
+        (rejected if busy else accepted).append((goal.job.generation, goal.job.robot))
+        if busy:
+            return GoalResponse.REJECT
+        busy.append(goal.job.robot)
+        return GoalResponse.ACCEPT
+
+    async def learn(goal_handle):
+        waited = Future()
+        timer = node.create_timer(1.0, lambda: waited.done() or waited.set_result(None))
+        await waited
+        node.destroy_timer(timer)
+        job = goal_handle.request.job
+        busy.clear()                                  # before the manager hears of the result
+        goal_handle.succeed()
+        return Learn.Result(result=signed(LearningResult(
+            run=job.run, generation=job.generation, robot=job.robot,
+            samples=samples_to_msgs(rng.random((job.n_final, 301)), rng.random(job.n_final)))))
+
+    ActionServer(node, Learn, "/one_slot/learn", execute_callback=learn, goal_callback=on_goal,
+                 **topics.ACTION_QOS)
+    send_heartbeats(node, Trust(node, key()), topics.LEARNERS, "/one_slot/learn", lambda: len(busy))
+    manager = start(manager_arguments(CONFIG, tmp_path, "one-slot-test", verify=0.0))   # no worker checks
+    try:
+        deadline = time.monotonic() + 120
+        while manager.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline, (accepted, rejected, output(manager))
+    finally:
+        if manager.poll() is None:
+            stop(manager)
+    assert manager.returncode == 0, output(manager)
+    assert len(accepted) == CONFIG.pop * CONFIG.gens
+    assert len(rejected) <= CONFIG.pop * CONFIG.gens, rejected

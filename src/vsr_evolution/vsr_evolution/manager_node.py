@@ -57,6 +57,8 @@ from vsr_sim.tasks import make_task
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 MAX_TRIES = 5                # times a job may come back without a result before the run fails
+FULL_RETRY = 5.0             # seconds after which a learner is offered jobs again though it rejected one
+                             # and none of its jobs ended since, or its last offer is not answered
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 
 
@@ -100,7 +102,9 @@ class Manager(Node):
         self.todo: list = []                   # jobs not handed out
         self.held: dict = {}                   # learner action name -> {(generation, robot): job}
         self.learners: dict = {}               # learner action name -> ActionClient
-        self.full: set = set()                 # learners that rejected a job since the last tick
+        self.full: dict = {}                   # learners that rejected a job -> when (until one of theirs ends)
+        self.offered: dict = {}                # learners with an offer not answered yet (one at a time) -> when
+        self.ready: set = set()                # learners whose action server was matched once
         self.results: dict = {}
         self.done = threading.Event()
         self.failure: str | None = None
@@ -200,25 +204,36 @@ class Manager(Node):
                 self.get_logger().info(f"learner {name} joined")
             for name in set(self.learners) - names:
                 self.drop(name, "fell silent")
-            self.full.clear()
+            now = time.monotonic()
+            self.full = {name: when for name, when in self.full.items()
+                         if self.held.get(name) and now - when < FULL_RETRY}
+            self.offered = {name: when for name, when in self.offered.items() if now - when < FULL_RETRY}
             self.hand_out()
 
     def drop(self, name: str, why: str) -> None:
         """Forget a learner and hand its jobs to others (caller holds the lock)."""
         lost = self.held.pop(name)
+        self.full.pop(name, None)
+        self.offered.pop(name, None)
+        self.ready.discard(name)
         self.todo.extend(job for key, job in lost.items() if key not in self.results)
         self.learners.pop(name).destroy()
         self.get_logger().warning(f"learner {name} {why}; {len(lost)} of its jobs go to others")
 
     def hand_out(self) -> None:
-        """Offer the next jobs to the learners, the least loaded first (caller holds the lock)."""
+        """Offer the next jobs to the learners, the least loaded first, one offer at a time
+        each, and none to a learner that rejected one until a job of it ends: offers
+        to full learners at every tick made more rejections than episodes (bench/scale.py)
+        (caller holds the lock)."""
+        self.ready |= {n for n in self.learners if n not in self.ready and self.learners[n].server_is_ready()}
         while self.todo:
-            free = [n for n in self.learners if n not in self.full and self.learners[n].server_is_ready()]
+            free = [n for n in self.learners if n in self.ready and n not in self.full and n not in self.offered]
             if not free:
                 return
             name = min(free, key=lambda n: len(self.held[n]))
             job = self.todo.pop(0)
             self.held[name][(job.generation, job.robot)] = job
+            self.offered[name] = time.monotonic()
             goal = Learn.Goal(job=self.trust.sign(job_to_msg(job, self.run_id)))
             self.learners[name].send_goal_async(goal).add_done_callback(
                 lambda future, n=name, j=job: self.on_goal(n, j, future))
@@ -226,10 +241,13 @@ class Manager(Node):
     def on_goal(self, name: str, job, future) -> None:
         handle = future.result()
         with self.lock:
+            self.offered.pop(name, None)
             if handle is None or not handle.accepted:
                 self.held.get(name, {}).pop((job.generation, job.robot), None)
                 self.todo.insert(0, job)
-                self.full.add(name)
+                self.full[name] = time.monotonic()
+            self.hand_out()
+            if handle is None or not handle.accepted:
                 return
         handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
 
@@ -238,6 +256,7 @@ class Manager(Node):
         key = (job.generation, job.robot)
         with self.lock:
             self.held.get(name, {}).pop(key, None)
+            self.full.pop(name, None)                    # its job ended: it has a slot again
             if key in self.results or job.generation != self.generation or name in self.distrusted:
                 return                                   # a result that came twice, or from a liar
             msg = answer.result.result if answer is not None else None

@@ -150,14 +150,19 @@ def learning(d: int, initial: list[np.ndarray], settings: BOSettings, rng: np.ra
     samples = Samples()
     for x in initial:
         samples.add(x, (yield x))
-    first_random = 0 if initial else settings.n_0
     while len(samples.q) < settings.n_final:
-        if not use_bo or len(samples.q) < first_random:
-            x = rng.random(d)
-        else:
+        if suggests(len(samples.q), len(initial), settings, use_bo):
             x = suggest(np.array(samples.X), np.array(samples.q), settings, rng)
+        else:
+            x = rng.random(d)
         samples.add(x, (yield x))
     return samples
+
+
+def suggests(done: int, initial: int, settings: BOSettings, use_bo: bool = True) -> bool:
+    """True if `learning`'s next sample, after `done` evaluated of which `initial` were
+    L_0, is a GP suggestion (seconds of work); the others cost nothing."""
+    return use_bo and (initial or settings.n_0) <= done < settings.n_final
 
 
 def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndarray],

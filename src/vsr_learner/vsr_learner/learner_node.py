@@ -4,12 +4,15 @@ their episodes evaluated by the simulation workers it hears from.
 It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
 time (more are rejected, so the manager offers them elsewhere). Each goal runs the
 core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
-back, the generator gives the next sample. BO steps (seconds each with the paper's
-budget) run one at a time on a thread of their own, so the executor goes on sending
-heartbeats and episodes meanwhile: a busy learner is never taken for gone. Social learners first fetch L_0 from the
-sample archive; a request it does not answer in ARCHIVE_TIMEOUT is sent again (an
-archive may be restarted), and a job whose teachers do not come in --patience seconds
-is aborted (so a job of a run the archive never heard of frees its slot). Workers are found by their heartbeats; a learner sends each worker one
+back, the generator gives the next sample. GP suggestions (seconds each with the
+paper's budget) run one at a time on a thread of their own, so the executor goes on with
+the other jobs' episodes meanwhile; the other steps cost nothing and run at once.
+Heartbeats go from a thread of their own: a busy learner is never taken for gone.
+Social learners first fetch L_0 from the sample archive; a request it does not answer
+in ARCHIVE_TIMEOUT is sent again (an archive may be restarted), and a job whose teachers
+do not come in --patience seconds is aborted (so a job of a run the archive never heard
+of frees its slot). Job feedback goes out once per FEEDBACK_PERIOD at most. Workers are
+found by their heartbeats; a learner sends each worker one
 episode at a time, so faster workers get more, and an episode held by a worker that
 falls silent is sent again to another. Goals, answers and heartbeats must be signed
 with the deployment key; goals are never cancelled (a cancel could come from anyone,
@@ -28,7 +31,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
-from vsr_learner.bo import BOSettings
+from vsr_learner.bo import BOSettings, suggests
 from vsr_learner.job import LearningJob, LearningResult, episode_task, job_learning
 from vsr_learner.strategies import SOCIAL, check_strategy
 from vsr_msgs.action import Learn
@@ -43,11 +46,13 @@ from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
 from vsr_sim.tasks import Task
 
-# Test-only: seconds every BO step sleeps first (a learner whose steps are slow).
+# Test-only: seconds every BO step sleeps first, on the BO thread (a learner whose steps are slow).
 STEP_DELAY = float(os.environ.get("VSR_TEST_STEP_DELAY", "0"))
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
 ARCHIVE_TIMEOUT = 10.0       # seconds an archive request may go unanswered before it is sent again
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
+FEEDBACK_PERIOD = 1.0        # seconds between a job's feedback messages (one per episode cost the manager
+                             # a wake-up per episode: bench/scale.py)
 
 
 def job_from_msg(msg) -> LearningJob:
@@ -67,6 +72,7 @@ class Workers:
         self.node, self.trust, self.group = node, trust, group
         self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
         self.clients: dict = {}            # service name -> client
+        self.ready: list = []              # the names of those whose service was matched once
         self.holding: dict = {}            # service name -> (request, future) or None
         self.queue: deque = deque()
         self.turn = zlib.crc32(node.get_name().encode())
@@ -91,19 +97,21 @@ class Workers:
                 self.queue.appendleft(held)
             self.node.destroy_client(self.clients.pop(name))
             self.node.get_logger().warning(f"worker {name} fell silent; its episode goes to another")
+        self.ready = [name for name, client in self.clients.items()     # a graph query: costly, asked once
+                      if name in self.ready or client.service_is_ready()]
         self.dispatch()
 
     def dispatch(self) -> None:
         """Round robin over the free workers from the one after the last served, starting
         where the node's name says: learners that heard the workers in the same order
         would otherwise all crowd the first ones (bench/scale.py)."""
-        names = list(self.clients)
+        names = self.ready
         start = self.turn
         for k in range(len(names)):
             if not self.queue:
                 return
             name = names[(start + k) % len(names)]
-            if self.holding[name] is None and self.clients[name].service_is_ready():
+            if self.holding[name] is None:
                 item = self.queue.popleft()
                 self.holding[name] = item
                 self.turn = start + k + 1
@@ -145,7 +153,7 @@ class Learner(Node):
         ActionServer(self, Learn, "~/learn", execute_callback=self.execute, goal_callback=self.on_goal,
                      cancel_callback=self.on_cancel, callback_group=group, **topics.ACTION_QOS)
         send_heartbeats(self, self.trust, topics.LEARNERS, self.get_fully_qualified_name() + "/learn",
-                        lambda: self.active, group)
+                        lambda: self.active)
 
     def on_goal(self, goal) -> GoalResponse:
         job = (goal.job.run, goal.job.generation, goal.job.robot)
@@ -179,15 +187,20 @@ class Learner(Node):
         if job.strategy in SOCIAL and job.generation > 0:
             teachers, initial = await self._teachers(run_id, job)
         run_ = job_learning(job, initial)
-        _, x = await self._step(lambda: next(run_))
-        index, best = 0, -np.inf
+
+        def slow(done: int) -> bool:
+            return suggests(done, len(initial), job.settings, job.use_bo)
+        _, x = await self._step(lambda: next(run_), slow(0))
+        index, best, told = 0, -np.inf, time.monotonic()
         while True:
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
             q = await self.workers.evaluate(request)
             index, best = index + 1, max(best, q)
-            goal_handle.publish_feedback(Learn.Feedback(samples_done=index, best_q=best))
-            done, x = await self._step(lambda: run_.send(q))
+            if time.monotonic() - told >= FEEDBACK_PERIOD:
+                goal_handle.publish_feedback(Learn.Feedback(samples_done=index, best_q=best))
+                told = time.monotonic()
+            done, x = await self._step(lambda: run_.send(q), slow(index))
             if done:
                 samples = x
                 break
@@ -195,21 +208,27 @@ class Learner(Node):
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
         return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)))
 
-    async def _step(self, step) -> tuple[bool, object]:
-        """(False, what `step()` gives) or (True, the value it finished with), computed on
-        the BO thread while this job waits."""
+    async def _step(self, step, slow: bool) -> tuple[bool, object]:
+        """(False, what `step()` gives) or (True, the value it finished with). A slow step
+        (a GP suggestion) is computed on the BO thread while this job waits; the others
+        here, at once (a round trip through the thread costs the executor a wake-up)."""
+        def work():
+            try:
+                return False, step()
+            except StopIteration as finished:
+                return True, finished.value
+        if not (slow or STEP_DELAY):
+            return work()
         future = Future()
 
-        def work():
+        def on_thread():
             time.sleep(STEP_DELAY)
             try:
-                future.set_result((False, step()))
-            except StopIteration as finished:
-                future.set_result((True, finished.value))
+                future.set_result(work())
             except Exception as error:           # raised in the job, as if it ran here
                 future.set_result((None, error))
             self.wake.trigger()
-        self.bo.submit(work)
+        self.bo.submit(on_thread)
         done, value = await future
         if done is None:
             raise value

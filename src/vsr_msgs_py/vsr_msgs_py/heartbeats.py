@@ -10,8 +10,10 @@ import threading
 import time
 from typing import Callable
 
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
@@ -21,23 +23,31 @@ from vsr_msgs_py.trust import Trust
 FAST = 5                     # heartbeats per period in a node's first period
 
 
-def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int], group=None) -> None:
+def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int]) -> None:
     """Publish `server` and its load on `topic` every HEARTBEAT_PERIOD, and FAST times as
-    often in the first period: a node that just started is heard while discovery settles,
-    so work reaches it at once."""
+    often in the first period (a node that just started is heard while discovery settles,
+    so work reaches it at once), from a thread of their own: a node is heard whatever its
+    executor is doing (beats from timers on the executor that ran a learner's BO steps
+    came 10 s apart). The beats end with the node or its context."""
     publish = trust.publisher(Heartbeat, topic, topics.HEARTBEAT_QOS)
-    started, boot, sequence = time.monotonic(), secrets.randbits(64), itertools.count(1)
+    boot, sequence = secrets.randbits(64), itertools.count(1)
+    ended = threading.Event()
+    node.context.on_shutdown(ended.set)
 
-    def beat():
-        publish(Heartbeat(server=server, load=load(), boot=boot, sequence=next(sequence)))
-
-    def early():
-        if time.monotonic() - started >= topics.HEARTBEAT_PERIOD:
-            fast.cancel()
-        else:
-            beat()
-    node.create_timer(topics.HEARTBEAT_PERIOD, beat, callback_group=group)
-    fast = node.create_timer(topics.HEARTBEAT_PERIOD / FAST, early, callback_group=group)
+    def beat() -> None:
+        started = time.monotonic()
+        while not ended.is_set():
+            try:
+                publish(Heartbeat(server=server, load=load(), boot=boot, sequence=next(sequence)))
+            except InvalidHandle:                   # the node is destroyed
+                return
+            except RuntimeError:                    # rclpy's RCLError, once the context is shut down
+                if node.context.ok():
+                    raise
+                return
+            early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
+            ended.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
+    threading.Thread(target=beat, name="heartbeats", daemon=False).start()     # see Servers
 
 
 class Servers:
@@ -57,11 +67,15 @@ class Servers:
         self.lock = threading.Lock()
         self.new = node.create_guard_condition(on_new, callback_group=group)
         listener = Node(f"{node.get_name()}_{topic.rsplit('/', 1)[-1]}", context=node.context,   # .._workers
-                        use_global_arguments=False)
+                        use_global_arguments=False, enable_rosout=False, start_parameter_services=False,
+                        parameter_overrides=[Parameter("start_type_description_service", value=False)])
         trust.subscription(Heartbeat, topic, self._heard, topics.HEARTBEAT_QOS, node=listener)
         executor = SingleThreadedExecutor(context=node.context)
         executor.add_node(listener)
-        threading.Thread(target=self._listen, args=(executor, node.context), name="heartbeats", daemon=True).start()
+        # Not a daemon: it ends with the context, and the interpreter's exit waits for it. A
+        # daemon thread woken in rclpy's C++ during the exit is killed there, which aborts
+        # the process ("terminate called without an active exception", seen as exit -6).
+        threading.Thread(target=self._listen, args=(executor, node.context), name="heartbeats", daemon=False).start()
 
     @staticmethod
     def _listen(executor: SingleThreadedExecutor, context) -> None:

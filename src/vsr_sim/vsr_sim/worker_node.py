@@ -3,7 +3,7 @@
 It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time,
 and says so on /vsr/heartbeats/workers, from a thread of its own, so it is heard during
 long episodes too (the simulator runs Python between its steps, which lets the
-heartbeat thread in). A bad request (invalid body, unknown task, wrong-length or
+heartbeat thread in); the service itself needs no more than a single-threaded executor. A bad request (invalid body, unknown task, wrong-length or
 non-finite parameters) gets success = false and a message naming the problem, an
 unsigned one an unsigned refusal; the node keeps serving, and signs its answers.
 """
@@ -11,8 +11,6 @@ import argparse
 import math
 import time
 
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
@@ -31,10 +29,9 @@ class Worker(Node):
         super().__init__(options.name or unique_name("worker"))
         self.busy = False
         self.trust = Trust(self, options.key)
-        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_service(EvaluateEpisode, "~/evaluate_episode", self.on_evaluate, qos_profile=topics.SERVICE_QOS)
         send_heartbeats(self, self.trust, topics.WORKERS, self.get_fully_qualified_name() + "/evaluate_episode",
-                        lambda: int(self.busy), MutuallyExclusiveCallbackGroup())
+                        lambda: int(self.busy))
         self.episodes = 0
 
     def destroy_node(self) -> None:
@@ -65,4 +62,4 @@ def main(argv=None) -> int:
         prog="vsr-worker", description="Simulation worker: evaluates Evolution Gym episodes on request "
                                        "(service ~/evaluate_episode). ROS arguments follow --ros-args.")
     parser.add_argument("--name", help="node name (default: worker_ and a random suffix)")
-    return run(parser, Worker, argv, lambda: MultiThreadedExecutor(num_threads=2))
+    return run(parser, Worker, argv)
