@@ -12,9 +12,9 @@ Social learners first fetch L_0 from the sample archive; a request it does not a
 in ARCHIVE_TIMEOUT is sent again (an archive may be restarted), and a job whose teachers
 do not come in --patience seconds is aborted (so a job of a run the archive never heard
 of frees its slot). Job feedback goes out once per FEEDBACK_PERIOD at most. Workers are
-found by their heartbeats; a learner sends each worker one
-episode at a time, so faster workers get more, and an episode held by a worker that
-falls silent is sent again to another. Goals, answers and heartbeats must be signed
+found by their heartbeats; a learner sends each worker one episode at a time, so faster
+workers get more, and an episode held by a worker that falls silent is sent again to
+another. Goals, answers and heartbeats must be signed
 with the deployment key; goals are never cancelled (a cancel could come from anyone,
 and the manager never cancels: a job it no longer needs ends as a duplicate).
 """

@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Callable
 
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException
-from rclpy.signals import SignalHandlerOptions
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from vsr_msgs_py.signing import ENV, key_of
@@ -34,11 +34,12 @@ EXIT_GRACE = 8.0             # seconds the teardown may take (vsr-launch waits 1
 
 
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
-        argv: list[str] | None = None, executor: Callable[[], Executor] | None = None) -> int:
+        argv: list[str] | None = None) -> int:
     """Spin the node until it or the process is stopped; the exit code is the node's
     `exit_code` attribute if it has one (a node that finishes its work sets it), 2 if
     making the node raised ValueError (bad settings, whose message is printed). The
-    executor is single-threaded unless a factory of another is given."""
+    executor is single-threaded: what must not wait for a node's work (heartbeats) has
+    threads of its own."""
     argv = sys.argv if argv is None else argv
     parser.add_argument("--key", type=Path, metavar="FILE",
                         help=f"the deployment key (default: the file ${ENV} names; make one with vsr-key new)")
@@ -59,7 +60,7 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         except ValueError as error:                 # bad settings: say which, no traceback
             print(f"{parser.prog}: {error}", file=sys.stderr)
             return 2
-        rclpy.spin(node, executor and executor())
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:

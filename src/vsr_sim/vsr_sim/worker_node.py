@@ -1,11 +1,12 @@
 """vsr-worker: the simulation-worker node, a thin ROS shell over `run_episode`.
 
-It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time,
-and says so on /vsr/heartbeats/workers, from a thread of its own, so it is heard during
-long episodes too (the simulator runs Python between its steps, which lets the
-heartbeat thread in); the service itself needs no more than a single-threaded executor. A bad request (invalid body, unknown task, wrong-length or
-non-finite parameters) gets success = false and a message naming the problem, an
-unsigned one an unsigned refusal; the node keeps serving, and signs its answers.
+It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time, on
+a single-threaded executor, and says so on /vsr/heartbeats/workers from a thread of its
+own, so it is heard during long episodes too (the simulator runs Python between its
+steps, which lets the heartbeat thread in). A bad request (invalid body, unknown task,
+wrong-length or non-finite parameters) gets success = false and a message naming the
+problem, an unsigned one an unsigned refusal; the node keeps serving, and signs its
+answers.
 """
 import argparse
 import math
