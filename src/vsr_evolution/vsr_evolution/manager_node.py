@@ -240,16 +240,16 @@ class Manager(Node):
 
     def on_goal(self, name: str, job, future) -> None:
         handle = future.result()
+        accepted = handle is not None and handle.accepted
         with self.lock:
             self.offered.pop(name, None)
-            if handle is None or not handle.accepted:
+            if not accepted:
                 self.held.get(name, {}).pop((job.generation, job.robot), None)
                 self.todo.insert(0, job)
                 self.full[name] = time.monotonic()
-            self.hand_out()
-            if handle is None or not handle.accepted:
-                return
-        handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
+            self.hand_out()                              # its next offer, or another learner's
+        if accepted:
+            handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
 
     def on_result(self, name: str, job, future) -> None:
         answer = future.result()
