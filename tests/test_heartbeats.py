@@ -107,13 +107,7 @@ def test_a_reader_whose_executor_never_runs_still_hears_every_beat(ros_context):
     finds a live node alive, and a node it never heard of is not."""
     reader = rclpy.create_node("starved_reader", context=ros_context)
     servers = Servers(reader, Trust(reader, key()), TOPIC)
-    sender = rclpy.create_node("alive_sender", context=ros_context)
+    sender = rclpy.create_node("alive_sender", context=ros_context)     # beats from its thread: no executor
     send_heartbeats(sender, Trust(sender, key()), TOPIC, "/alive/learn", lambda: 0)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(sender)
-    threading.Thread(target=executor.spin, daemon=True).start()
-    try:
-        time.sleep(topics.HEARTBEAT_TIMEOUT + 2)
-        assert servers.alive() == {"/alive/learn"}
-    finally:
-        executor.shutdown()
+    time.sleep(topics.HEARTBEAT_TIMEOUT + 2)
+    assert servers.alive() == {"/alive/learn"}

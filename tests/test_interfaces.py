@@ -75,7 +75,11 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         node.create_subscription(Heartbeat, topics.WORKERS, lambda beat: loads.append(beat.load), topics.HEARTBEAT_QOS)
         answer = call(executor, client, good)
         assert answer.success and answer.message == "" and answer.q == expected and key().verify(answer, good)
-        assert 1 in loads                 # heard during the episode (a Catch episode lasts seconds)
+        for _ in range(20):               # beats come once a second, and an episode lasts about one
+            if 1 in loads:
+                break
+            call(executor, client, good)
+        assert 1 in loads                 # heard during an episode
 
         tampered = request(body_to_msg(body), task_to_msg(catch), x.tolist())
         tampered.parameters[0] = 0.5

@@ -11,13 +11,14 @@ import time
 from typing import Callable
 
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import server_name
+from vsr_msgs_py.spin import until_shutdown
 from vsr_msgs_py.trust import Trust
 
 FAST = 5                     # heartbeats per period in a node's first period
@@ -36,17 +37,14 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
 
     def beat() -> None:
         started = time.monotonic()
-        while not ended.is_set():
-            try:
-                publish(Heartbeat(server=server, load=load(), boot=boot, sequence=next(sequence)))
-            except InvalidHandle:                   # the node is destroyed
-                return
-            except RuntimeError:                    # rclpy's RCLError, once the context is shut down
-                if node.context.ok():
-                    raise
-                return
-            early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
-            ended.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
+        with until_shutdown(node.context):
+            while not ended.is_set():
+                try:
+                    publish(Heartbeat(server=server, load=load(), boot=boot, sequence=next(sequence)))
+                except InvalidHandle:               # the node is destroyed
+                    return
+                early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
+                ended.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
     threading.Thread(target=beat, name="heartbeats", daemon=False).start()     # see Servers
 
 
@@ -79,13 +77,8 @@ class Servers:
 
     @staticmethod
     def _listen(executor: SingleThreadedExecutor, context) -> None:
-        try:
+        with until_shutdown(context):           # the context ends: so does the listener
             executor.spin()
-        except ExternalShutdownException:       # the context ends: so does the listener
-            pass
-        except Exception:
-            if context.ok():                    # else a stop while spin built its wait set (see spin.run)
-                raise
 
     def _heard(self, msg: Heartbeat) -> None:
         now = time.monotonic()

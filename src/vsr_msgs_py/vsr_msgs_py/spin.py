@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import threading
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
@@ -24,7 +25,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
+from rclpy.utilities import get_default_context, remove_ros_args
 
 from vsr_msgs_py.signing import ENV, key_of
 
@@ -55,19 +56,13 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
     stop_on_signals()
     node = None
     try:
-        try:
-            node = make_node(options)
-        except ValueError as error:                 # bad settings: say which, no traceback
-            print(f"{parser.prog}: {error}", file=sys.stderr)
-            return 2
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # SIGINT or SIGTERM can shut the context down while spin builds its wait set,
-        # which rclpy reports as an RCLError: a stop like any other. Else a real error.
-        if rclpy.ok():
-            raise
+        with until_shutdown(get_default_context()):
+            try:
+                node = make_node(options)
+            except ValueError as error:             # bad settings: say which, no traceback
+                print(f"{parser.prog}: {error}", file=sys.stderr)
+                return 2
+            rclpy.spin(node)
     finally:
         faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
         if node is not None:
@@ -75,6 +70,20 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
         rclpy.try_shutdown()
         faulthandler.cancel_dump_traceback_later()
     return getattr(node, "exit_code", 0)
+
+
+@contextmanager
+def until_shutdown(context):
+    """Work that ends when `context` is shut down: an error raised once it is shut down
+    is a stop like any other (SIGINT or SIGTERM can land while rclpy builds a wait set or
+    publishes, which it reports as an RCLError); before, a real error."""
+    try:
+        yield
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if context.ok():
+            raise
 
 
 def stop_on_signals() -> None:
