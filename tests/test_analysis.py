@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from scipy.stats import mannwhitneyu
 
-from vsr_evolution.analysis import RunSummary, _mean_sd, analyze
+from vsr_evolution.analysis import RunSummary, _median_iqr, analyze
 from vsr_evolution.run import GenerationStats
+from vsr_learner.strategies import PAPER_NAMES, STRATEGIES as ALL_STRATEGIES
 from vsr_sim.body import active_rate, compactness
 
 TASKS = ("simple", "carry")
@@ -70,7 +71,8 @@ def bh(p):
 def test_writes_every_file(runs, tmp_path):
     paths = analyze(runs, tmp_path)
     expected = {"runs.csv", "generations.csv", "tests.csv", "summary.md"} | {
-        f"{kind}_{t}.png" for t in TASKS for kind in ("fitness", "diversity", "qstar", "descriptors")}
+        f"{kind}_{t}.png" for t in TASKS for kind in ("fitness", "fitness_episodes", "diversity", "qstar",
+                                                       "descriptors")}
     assert {p.name for p in paths} == expected
     assert all(p.exists() and p.stat().st_size > 0 for p in paths)
 
@@ -119,14 +121,14 @@ def test_clearly_better_strategy_is_significant(out):
         if "best-many" in (r["strategy_a"], r["strategy_b"]):
             assert r["significant"] == "True" and float(r["p_adjusted"]) < 0.05
     summary = (out / "summary.md").read_text()
-    assert summary.count("- best-many > individual") == 2
-    assert summary.count("- best-many > parent") == 2
-    assert "| best-many | 4 |" in summary
+    assert summary.count("- Best-Many > IL") == 2                 # the paper's names
+    assert summary.count("- Best-Many > Parent") == 2
+    assert "| Best-Many | 4 |" in summary
 
 
 def test_single_run(tmp_path):
     paths = analyze([run("simple", "parent", 0)], tmp_path)
-    assert len(paths) == 8
+    assert len(paths) == 9
     assert read(tmp_path / "tests.csv") == []
     assert "nothing to compare" in (tmp_path / "summary.md").read_text()
     assert matplotlib.image.imread(tmp_path / "fitness_simple.png").ndim == 3
@@ -161,7 +163,7 @@ def test_unfinished_run_and_unknown_strategy(tmp_path):
     parent = [run("simple", "parent", 0), run("simple", "parent", 1), run("simple", "parent", 2, gens=3)]
     mystery = run("simple", "mystery", 0)
     with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)   # _mean_sd's NaN SDs are expected, not warned
+        warnings.simplefilter("error", RuntimeWarning)   # a generation only some runs reached is no warning
         analyze(parent + [mystery], tmp_path)
     unfinished = {r["name"]: r for r in read(tmp_path / "runs.csv")}["simple_parent_2"]
     assert (unfinished["generations"], unfinished["episodes"]) == ("3", str(3 * POP_EPISODES))
@@ -170,20 +172,25 @@ def test_unfinished_run_and_unknown_strategy(tmp_path):
     assert (row["strategy_a"], row["strategy_b"], row["note"]) == ("mystery", "parent", "too few runs")
     assert "| mystery | 1 |" in (tmp_path / "summary.md").read_text()
 
-    gens, mean, sd = _mean_sd(parent, "best_q")
+    gens, episodes, median, q1, q3 = _median_iqr(parent, "best_q")
     q = [[g.best_q for g in r.generations] for r in parent]
     np.testing.assert_array_equal(gens, np.arange(GENS))
+    np.testing.assert_array_equal(episodes, POP_EPISODES * np.arange(1, GENS + 1))
     for n in range(GENS):
         reached = [qs[n] for qs in q if n < len(qs)]       # three runs up to generation 2, then two
-        np.testing.assert_allclose([mean[n], sd[n]], [np.mean(reached), np.std(reached, ddof=1)], rtol=1e-12)
-    gens, mean, sd = _mean_sd([mystery], "best_q")
-    assert np.isnan(sd).all() and mean.tolist() == [g.best_q for g in mystery.generations]
+        np.testing.assert_allclose([q1[n], median[n], q3[n]], np.percentile(reached, [25, 50, 75]), rtol=1e-12)
+    gens, episodes, median, q1, q3 = _median_iqr([mystery], "best_q")
+    assert median.tolist() == q1.tolist() == q3.tolist() == [g.best_q for g in mystery.generations]
 
 
 def test_output_is_deterministic(runs, out, tmp_path):
     analyze(list(reversed(runs)), tmp_path)
     for path in sorted(out.iterdir()):
         assert (tmp_path / path.name).read_bytes() == path.read_bytes(), path.name
+
+
+def test_every_strategy_has_a_paper_name():
+    assert set(PAPER_NAMES) == set(ALL_STRATEGIES)
 
 
 def test_empty_input(tmp_path):

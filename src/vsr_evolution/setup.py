@@ -16,12 +16,14 @@ executables = {
     'analyze': 'vsr_evolution.analyze_cli:main',
     'key': 'vsr_evolution.key_cli:main',
     'discovery': 'vsr_evolution.discovery_cli:main',
+    'campaign': 'vsr_evolution.campaign_cli:main',
 }
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['presets/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

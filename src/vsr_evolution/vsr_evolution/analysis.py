@@ -5,7 +5,6 @@ files, so it can be tested on synthetic runs. Everything is sorted (tasks, strat
 every strategy keeps one colour, so the same runs give the same files.
 """
 import re
-import warnings
 from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
@@ -14,11 +13,12 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.stats import false_discovery_control, mannwhitneyu  # noqa: E402
 
 from vsr_evolution.records import write_csv  # noqa: E402
-from vsr_learner.strategies import STRATEGIES  # noqa: E402
+from vsr_learner.strategies import PAPER_NAMES, STRATEGIES  # noqa: E402
 from vsr_sim.body import active_rate, compactness, validate  # noqa: E402
 
 ALPHA = 0.05
@@ -54,11 +54,13 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
     for task, by_strategy in by_task.items():
         stem = re.sub(r"[^A-Za-z0-9_-]", "_", task)
         paths += [
-            _curve_figure(by_strategy, colours, "best_q", f"{task}: best q per generation",
-                          "best q", out / f"fitness_{stem}.png"),
-            _curve_figure(by_strategy, colours, "diversity", f"{task}: population diversity",
-                          "mean pairwise dissimilarity", out / f"diversity_{stem}.png"),
-            _qstar_figure(by_strategy, colours, task, out / f"qstar_{stem}.png"),
+            _curves_figure(by_strategy, colours, ("best_q", "median_q"), "generation", task,
+                           out / f"fitness_{stem}.png"),
+            _curves_figure(by_strategy, colours, ("best_q", "median_q"), "episodes", task,
+                           out / f"fitness_episodes_{stem}.png"),
+            _curves_figure(by_strategy, colours, ("diversity",), "generation", task, out / f"diversity_{stem}.png"),
+            _qstar_figure(by_strategy, colours, task, [t for t in tests if t["task"] == task],
+                          out / f"qstar_{stem}.png"),
             _descriptor_figure([row for row in run_rows if row["task"] == task], colours, task,
                                out / f"descriptors_{stem}.png"),
         ]
@@ -148,7 +150,7 @@ def _summary(by_task, tests) -> str:
                   "| --- | --- | --- | --- |"]
         for s, rs in by_strategy.items():
             q1, q3 = np.percentile([r.q_star for r in rs], [25, 75])
-            lines.append(f"| {s} | {len(rs)} | {medians[s]:.2f} | {q3 - q1:.2f} "
+            lines.append(f"| {_name(s)} | {len(rs)} | {medians[s]:.2f} | {q3 - q1:.2f} "
                          f"({q1:.2f} - {q3:.2f}) |")
         rows = [t for t in tests if t["task"] == task]
         significant = [t for t in rows if t["significant"]]
@@ -163,7 +165,7 @@ def _summary(by_task, tests) -> str:
             lines.append("Significant differences (higher median first):")
             for t in significant:
                 hi, lo = sorted((t["strategy_a"], t["strategy_b"]), key=lambda s: -medians[s])
-                lines.append(f"- {hi} > {lo} (U = {t['U']:g}, p = {t['p']:.3g}, "
+                lines.append(f"- {_name(hi)} > {_name(lo)} (U = {t['U']:g}, p = {t['p']:.3g}, "
                              f"adjusted p = {t['p_adjusted']:.3g})")
         untested = sum(t["note"] == TOO_FEW for t in rows)
         if untested:
@@ -182,19 +184,19 @@ def _colours(strategies) -> dict[str, tuple]:
     return {s: palette[i % len(palette)] for i, s in enumerate(names)}
 
 
-def _mean_sd(rs, attribute):
-    """Per generation number: mean and sample SD over the runs that reached it (runs may
-    differ in length: padded with NaN); SD is NaN where only one run contributes, so no
-    band is drawn (numpy warns of that; silenced)."""
+def _median_iqr(rs, attribute):
+    """Per generation number: the median over the runs that reached it of `attribute`, of
+    their episodes by then, and the quartiles of `attribute` (runs may differ in length:
+    padded with NaN, which numpy's nan-functions leave out)."""
     gens = sorted({g.generation for r in rs for g in r.generations})
     column = {n: i for i, n in enumerate(gens)}
-    values = np.full((len(rs), len(gens)), np.nan)
+    values, episodes = np.full((2, len(rs), len(gens)), np.nan)
     for row, r in enumerate(rs):
         for g in r.generations:
             values[row, column[g.generation]] = getattr(g, attribute)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.array(gens), np.nanmean(values, axis=0), np.nanstd(values, axis=0, ddof=1)
+            episodes[row, column[g.generation]] = g.episodes
+    q1, median, q3 = np.nanpercentile(values, [25, 50, 75], axis=0)
+    return np.array(gens), np.nanmedian(episodes, axis=0), median, q1, q3
 
 
 def _save(fig, path: Path) -> Path:
@@ -204,30 +206,51 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def _curve_figure(by_strategy, colours, attribute, title, ylabel, path):
-    """Mean over runs per strategy, band of +- one SD."""
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for s, rs in by_strategy.items():
-        gens, mean, sd = _mean_sd(rs, attribute)
-        ax.plot(gens, mean, color=colours[s], label=f"{s} (n={len(rs)})")
-        ax.fill_between(gens, mean - sd, mean + sd, color=colours[s], alpha=0.2, linewidth=0)
-    ax.set(title=title, xlabel="generation", ylabel=ylabel)
-    ax.legend(fontsize="small")
+LABELS = {"best_q": "best q", "median_q": "median q", "diversity": "diversity (mean pairwise dissimilarity)"}
+
+
+def _name(strategy: str) -> str:
+    return PAPER_NAMES.get(strategy, strategy)
+
+
+def _curves_figure(by_strategy, colours, attributes, x, task, path):
+    """One panel per attribute: the median over runs per strategy against generation or
+    episodes, with the interquartile band."""
+    fig, axes = plt.subplots(1, len(attributes), figsize=(6.5 * len(attributes), 4.5), squeeze=False)
+    for ax, attribute in zip(axes[0], attributes):
+        for s, rs in by_strategy.items():
+            gens, episodes, median, q1, q3 = _median_iqr(rs, attribute)
+            at = gens if x == "generation" else episodes
+            ax.plot(at, median, color=colours[s], label=f"{_name(s)} (n={len(rs)})")
+            ax.fill_between(at, q1, q3, color=colours[s], alpha=0.2, linewidth=0)
+        ax.set(title=f"{task}: {LABELS[attribute]} per {x.rstrip('s')}", xlabel=x, ylabel=LABELS[attribute])
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.legend(fontsize="small")
     return _save(fig, path)
 
 
-def _qstar_figure(by_strategy, colours, task, path):
-    """Boxplots of q* with each run drawn on top (small n makes boxes alone misleading)."""
+def _qstar_figure(by_strategy, colours, task, tests, path):
+    """Boxplots of q* with each run drawn on top (small n makes boxes alone misleading),
+    and a bracket over each pair that differs significantly (tests.csv)."""
     fig, ax = plt.subplots(figsize=(max(4.0, 1.1 * len(by_strategy) + 2), 4.5))
     names = list(by_strategy)
     data = [[r.q_star for r in by_strategy[s]] for s in names]
     boxes = ax.boxplot(data, patch_artist=True, showfliers=False, medianprops={"color": "black"})
-    ax.set_xticks(range(1, len(names) + 1), names, rotation=30, ha="right")
+    ax.set_xticks(range(1, len(names) + 1), [_name(s) for s in names], rotation=30, ha="right")
     for i, (s, values) in enumerate(zip(names, data), start=1):
         boxes["boxes"][i - 1].set(facecolor=colours[s], alpha=0.5)
         ax.scatter(np.full(len(values), i), values, color=colours[s], edgecolor="black",
                    zorder=3, s=18)
-    ax.set(title=f"{task}: q* per run", ylabel="q*")
+    significant = [t for t in tests if t["significant"]]
+    if significant:
+        top = max(max(values) for values in data)
+        step = (top - min(min(values) for values in data) or 1.0) * 0.08
+        for level, t in enumerate(significant, start=1):
+            a, b = sorted((names.index(t["strategy_a"]) + 1, names.index(t["strategy_b"]) + 1))
+            y = top + level * step
+            ax.plot([a, a, b, b], [y - step / 3, y, y, y - step / 3], color="black", linewidth=0.8)
+            ax.text((a + b) / 2, y, "*", ha="center", va="bottom")
+    ax.set(title=f"{task}: q* per run" + (" (* significant pairs)" if significant else ""), ylabel="q*")
     return _save(fig, path)
 
 
@@ -237,7 +260,7 @@ def _descriptor_figure(rows, colours, task, path):
     for s in sorted({row["strategy"] for row in rows}):
         mine = [row for row in rows if row["strategy"] == s]
         ax.scatter([row["active_rate"] for row in mine], [row["compactness"] for row in mine],
-                   color=colours[s], label=s, edgecolor="black", s=30)
+                   color=colours[s], label=_name(s), edgecolor="black", s=30)
     ax.set(title=f"{task}: best bodies", xlabel="rate of active voxels", ylabel="compactness",
            xlim=(-0.05, 1.05), ylim=(0, 1.05))
     ax.legend(fontsize="small")

@@ -14,6 +14,7 @@ clash; `--learners 0 --workers 0` makes a head host (manager, archive, recorder)
 learners and workers run elsewhere; `--discovery-server` runs the system without
 multicast, through a Fast DDS discovery server (its own, or one given as HOST:PORT).
 """
+import argparse
 import dataclasses
 import os
 import signal
@@ -28,7 +29,7 @@ from rclpy.executors import ExternalShutdownException
 
 from vsr_evolution.evolve_cli import parse_run_args, run_parser
 from vsr_evolution.run import RunConfig
-from vsr_evolution.runlog import read_run
+from vsr_evolution.runlog import RunLog, read_run
 from vsr_evolution.settings import EXTRA
 from vsr_msgs.msg import Run, RunStatus
 from vsr_msgs_py import topics
@@ -76,19 +77,50 @@ def resumed(parser, options) -> tuple[RunConfig, str]:
     """The settings and run id of the run in --resume's bag, recovered if it was killed."""
     if any(getattr(options, f.name) != f.default for f in dataclasses.fields(RunConfig)) or options.params_file:
         parser.error("--resume takes the run's settings from its bag; give no run options with it")
-    bag = options.resume / BAG
     try:
-        try:
-            log = read_run(bag, results="none")
-        except IncompleteBag:
-            info = recover(bag)
-            print(f"{bag} was not closed (the run was killed): recovered, {info.message_count} messages saved")
-            log = read_run(bag, results="none")
+        log = recovered(options.resume / BAG)
     except ValueError as error:
         parser.error(f"cannot resume from {options.resume}: {error}")
     print(f"resuming run {log.run}: {len(log.stats)} of {log.config.gens} generations finished in its bag")
     options.out = options.resume
     return log.config, log.run
+
+
+def recovered(bag: Path) -> RunLog:
+    """The run of a bag (its settings and run id), which is recovered first if its
+    recorder was killed; ValueError if it is not a run's bag."""
+    try:
+        return read_run(bag, results="none")
+    except IncompleteBag:
+        info = recover(bag)
+        print(f"{bag} was not closed (the run was killed): recovered, {info.message_count} messages saved")
+        return read_run(bag, results="none")
+
+
+def add_discovery_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--discovery-server", nargs="?", const="", metavar="HOST:PORT",
+                        help=f"discover nodes through a Fast DDS discovery server instead of multicast: the one "
+                             f"at HOST:PORT, or without one, a server of its own (vsr-discovery) on port "
+                             f"{DISCOVERY_PORT}, which nodes on other hosts reach at this host's address")
+
+
+def discovery_server(parser: argparse.ArgumentParser, given: str | None) -> tuple[str | None, bool]:
+    """The discovery server's HOST:PORT (None: multicast), and whether it is our own."""
+    if given == "":
+        return f"127.0.0.1:{DISCOVERY_PORT}", True
+    if given is not None and (given.count(":") != 1 or not given.rsplit(":", 1)[1].isdigit()):
+        parser.error(f"--discovery-server takes HOST:PORT, got {given!r}")
+    return given, False
+
+
+def use_discovery_server(server: str | None, own: bool, children: dict, log) -> list[subprocess.Popen]:
+    """Point this process and the nodes it starts (`children`, their environment) at the
+    discovery server; start it if it is our own (the list of what was started)."""
+    if server is None:
+        return []
+    os.environ[DISCOVERY_ENV] = children[DISCOVERY_ENV] = server
+    return [subprocess.Popen([_executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], stdout=log,
+                             stderr=subprocess.STDOUT, start_new_session=True, env=children)] if own else []
 
 
 def default_slots(pop: int, learners: int, workers: int) -> int:
@@ -145,10 +177,7 @@ def main(argv=None) -> int:
     parser.add_argument("--verify", type=float, default=EXTRA["verify"], metavar="F",
                         help=f"the fraction of results whose best sample a worker evaluates again before it is "
                              f"accepted (default {EXTRA['verify']}: one episode per verified result)")
-    parser.add_argument("--discovery-server", nargs="?", const="", metavar="HOST:PORT",
-                        help=f"discover nodes through a Fast DDS discovery server instead of multicast: the one "
-                             f"at HOST:PORT, or without one, a server of its own (vsr-discovery) on port "
-                             f"{DISCOVERY_PORT}, which nodes on other hosts reach at this host's address")
+    add_discovery_option(parser)
     parser.add_argument("--key", type=Path, metavar="FILE",
                         help=f"the deployment key every node signs with (default: ${ENV}, else OUT/{KEY}, "
                              f"made for the run)")
@@ -166,11 +195,7 @@ def main(argv=None) -> int:
     if options.learners < 0 or options.workers < 0:
         parser.error("--learners and --workers must be >= 0")
     slots = options.slots or (options.learners and default_slots(config.pop, options.learners, options.workers))
-    server, own = options.discovery_server, options.discovery_server == ""
-    if own:
-        server = f"127.0.0.1:{DISCOVERY_PORT}"
-    elif server is not None and (server.count(":") != 1 or not server.rsplit(":", 1)[1].isdigit()):
-        parser.error(f"--discovery-server takes HOST:PORT, got {server!r}")
+    server, own = discovery_server(parser, options.discovery_server)
     options.out.mkdir(parents=True, exist_ok=True)
     try:
         key_file = the_key(options.key, options.out)
@@ -178,10 +203,7 @@ def main(argv=None) -> int:
         parser.error(str(error))
     log = open(options.out / "nodes.log", "a" if options.resume else "w")
     children = os.environ | {PARENT: str(os.getpid())}     # each node ends when this process does
-    if server is not None:                                 # this process and every node it starts
-        os.environ[DISCOVERY_ENV] = children[DISCOVERY_ENV] = server
-    own_server = [subprocess.Popen([_executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], stdout=log,
-                                   stderr=subprocess.STDOUT, start_new_session=True, env=children)] if own else []
+    own_server = use_discovery_server(server, own, children, log)
     tag = run_id[:8]
 
     def start(args, *ros_args):

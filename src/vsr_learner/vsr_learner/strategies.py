@@ -15,6 +15,10 @@ from vsr_sim.body import dissimilarity
 SOCIAL = ("parent", "best-one", "best-many", "similar-one", "similar-many",
           "random-one", "random-many")
 STRATEGIES = ("no-bo", "individual") + SOCIAL
+# The approaches as the paper names them, for figures and tables.
+PAPER_NAMES = {"no-bo": "No-BO", "individual": "IL", "parent": "Parent", "best-one": "Best-One",
+               "best-many": "Best-Many", "similar-one": "Similar-One", "similar-many": "Similar-Many",
+               "random-one": "Random-One", "random-many": "Random-Many"}
 
 
 @dataclass(frozen=True)

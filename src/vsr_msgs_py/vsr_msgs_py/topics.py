@@ -12,6 +12,7 @@ GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generatio
 GENERATION_STATS = "/vsr/generation_stats"  # vsr_msgs/GenerationStats, one per finished generation
 RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
 STATUS = "/vsr/status"                  # vsr_msgs/RunStatus
+CAMPAIGN = "/vsr/campaign"              # vsr_msgs/CampaignStatus, the progress of vsr-campaign
 GET_TEACHERS = "/vsr/archive/get_teachers"
 ARCHIVE_STATUS = "/vsr/archive/status"
 LEARNERS = "/vsr/heartbeats/learners"   # vsr_msgs/Heartbeat of every learner
@@ -30,6 +31,7 @@ GENERATION_QOS = latched(2)
 GENERATION_STATS_QOS = latched(2)
 RESULTS_QOS = latched(1000)
 STATUS_QOS = latched(1)
+CAMPAIGN_QOS = latched(1)
 # Best effort: a lost heartbeat is replaced by the next. A topic without keys keeps one
 # history for all its publishers, so its depth must hold a busy reader's backlog of every
 # node's beats: with sensor data's 5, 32 workers' beats overwrote each other and live

@@ -1,0 +1,89 @@
+"""A campaign's episode rate on its pool against the rate of one process, in one session.
+
+The campaign: smoke-size runs (3 robots x 2 generations x 3 episodes), K = 6 of them,
+3 in flight, on a pool of 1 learner and W = 2 workers (vsr-campaign, every node its
+own process). Its rate is taken from its /vsr/campaign progress between the first
+finished job and the end, so the pool's start-up is not in it; results are not verified
+again (--verify 0), so every worker episode is a learning one. The single-process rate
+is the same runs evolved in this process, one after another (vsr-evolve's loop). They
+alternate (process, campaign, process, campaign, ...) so a drift of the machine's speed
+falls on both. A run waits at each generation's barrier for its slowest robot: only
+other runs' jobs keep the workers busy then. Prints `campaign_over_pool: X` last: the
+median campaign rate over 2 x the median single-process rate (goal >= 0.97).
+"""
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import rclpy
+import yaml
+
+from vsr_evolution.campaign import parse
+from vsr_evolution.run import evolve
+from vsr_learner.job import run_job
+from vsr_msgs.msg import CampaignStatus
+from vsr_msgs_py import topics
+from vsr_msgs_py.signing import ENV, new_key
+
+WORKERS, ROUNDS = 2, 2
+CAMPAIGN = {"tasks": ["steps"], "strategies": ["no-bo", "individual", "best-one"], "seeds": [1, 2],
+            "budget": {"pop": 3, "gens": 2, "evals": 3, "n0": 1}, "stages": ["evolution"], "in_flight": 3}
+
+
+def single_process() -> float:
+    """Episodes per second of the campaign's runs evolved here, one after another."""
+    started, episodes = time.perf_counter(), 0
+    for planned in parse(CAMPAIGN, "bench").runs():
+        run = evolve(planned.config, lambda jobs: [run_job(job) for job in jobs])
+        episodes += run.generations[-1].episodes
+    return episodes / (time.perf_counter() - started)
+
+
+def pooled(folder: Path) -> float:
+    """Episodes per second of the campaign on its pool, between its first finished job and its end."""
+    spec = folder.parent / "campaign.yaml"
+    spec.write_text(yaml.safe_dump(CAMPAIGN))
+    heard: list[CampaignStatus] = []
+    node = rclpy.create_node("campaign_bench")
+    node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
+    process = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), "vsr-campaign"), str(spec),
+                                "--out", str(folder), "--workers", str(WORKERS), "--verify", "0"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    while process.poll() is None:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    for _ in range(20):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    if process.returncode != 0:
+        raise SystemExit(f"the campaign failed (exit {process.returncode}):\n{process.stderr.read()[-3000:]}")
+    mine = [s for s in heard if s.campaign == str(folder.resolve()) and s.episodes > 0]
+    first, last = mine[0], mine[-1]
+    if last.runs_done != last.runs_total:
+        raise SystemExit(f"the last status heard is not the campaign's end: {last}")
+    return (last.episodes - first.episodes) / (last.elapsed - first.elapsed)
+
+
+def main() -> None:
+    rclpy.init()
+    single, pool = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ[ENV] = str(new_key(Path(tmp) / "key"))
+        for k in range(ROUNDS):
+            single.append(single_process())
+            print(f"round {k + 1}: one process {single[-1]:.2f} episodes/s", flush=True)
+            (Path(tmp) / f"round{k}").mkdir()
+            pool.append(pooled(Path(tmp) / f"round{k}" / "campaign"))
+            print(f"round {k + 1}: campaign on {WORKERS} workers {pool[-1]:.2f} episodes/s", flush=True)
+    rclpy.try_shutdown()
+    one, campaign = statistics.median(single), statistics.median(pool)
+    print(f"median: one process {one:.2f}, campaign {campaign:.2f} episodes/s ({len(parse(CAMPAIGN, 'bench').runs())} "
+          f"runs, {CAMPAIGN['in_flight']} in flight, {WORKERS} workers)")
+    print(f"campaign_over_pool: {campaign / (WORKERS * one):.2f}")
+
+
+if __name__ == "__main__":
+    main()

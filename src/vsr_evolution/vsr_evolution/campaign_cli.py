@@ -1,0 +1,357 @@
+"""vsr-campaign: the runs of a campaign (a file, or a preset: paper, small, smoke; see
+vsr_evolution.campaign and the README's "Campaigns") on one pool of nodes: one archive,
+L learners and W simulation workers serve every run, and up to `in_flight` runs (each
+its manager and recorder) are in flight at once, so that the pool keeps busy while a
+run waits at its generation barrier. Each run's files (generations.csv, result.json,
+run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/, the same
+files as vsr-evolve's with the same options, byte for byte; DIR/campaign.yaml holds the
+resolved settings, DIR/analysis/ the figures and tests of vsr-analyze at the end.
+One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, and the
+same to /vsr/campaign (vsr_msgs/CampaignStatus) for remote watching. Stopped or killed,
+`vsr-campaign --resume DIR` goes on: finished runs are kept as they are, unfinished
+ones go on from their bags, and the files at the end are those of an uninterrupted
+campaign. More learners and workers can join from other hosts with the key
+(DIR/key, or --key); `--discovery-server` runs the campaign without multicast, as
+vsr-launch's does.
+"""
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+import uuid
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from tqdm import tqdm
+
+from vsr_evolution import analyze_cli
+from vsr_evolution.campaign import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
+from vsr_evolution.launch_cli import (BAG, RESTARTS, STOP_GRACE, _executable, add_discovery_option,
+                                      default_slots, discovery_server, incomplete, manager_arguments, recovered,
+                                      stop, the_key, use_discovery_server)
+from vsr_evolution.settings import EXTRA
+from vsr_msgs.msg import CampaignStatus, Run, RunStatus
+from vsr_msgs_py import topics
+from vsr_msgs_py.bag import IncompleteBag, check, recover
+from vsr_msgs_py.convert import seconds
+from vsr_msgs_py.signing import ENV, key_of
+from vsr_msgs_py.spin import PARENT
+from vsr_msgs_py.trust import Trust
+
+STATUS_PERIOD = 1.0          # seconds between progress updates (bar and topic)
+LINE_PERIOD = 30.0           # seconds between progress lines when the output is not a terminal
+HEARD = topics.latched(100)  # status and run messages of many managers at once: none lost to a depth of 1
+
+
+class Failed(Exception):
+    """A run that cannot go on: the campaign stops (what is finished is kept)."""
+
+
+@dataclass
+class Flight:
+    """A run in flight: its manager, its recorder, and what was heard of it."""
+    planned: PlannedRun
+    run_id: str
+    manager: subprocess.Popen
+    recorder: subprocess.Popen | None    # None until a resumed run's manager has announced it
+    log: object
+    resumed: bool
+    ended: float | None = None           # when its manager exited 0
+    restarts: int = 0
+    first: RunStatus | None = None       # its first status this session (a resumed run's replayed part)
+    last: RunStatus | None = None
+
+
+@dataclass
+class Progress:
+    jobs_before: int = 0                 # jobs and episodes of the runs finished before
+    episodes_before: int = 0
+    runs_done: int = 0
+    session_jobs: int = 0                # jobs and episodes learned this session by runs finished in it
+    session_episodes: int = 0
+    flights: dict = field(default_factory=dict)      # run id -> Flight
+
+
+    def finish(self, flight: Flight, episodes: int) -> None:
+        """Count a run that finished this session."""
+        replayed = flight.first if flight.resumed and flight.first else None
+        self.runs_done += 1
+        self.jobs_before += flight.planned.jobs
+        self.episodes_before += episodes
+        self.session_jobs += flight.planned.jobs - (replayed.jobs_done if replayed else 0)
+        self.session_episodes += episodes - (replayed.episodes if replayed else 0)
+
+
+def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
+    """The campaign's folder and settings; a bad file, a folder that is not the
+    campaign's or would be overwritten ends the program before anything starts."""
+    try:
+        if options.resume:
+            if options.out:
+                parser.error("give --out for a new campaign or --resume for one that was stopped, not both")
+            folder = options.resume
+            if not (folder / FILE).exists():
+                parser.error(f"{folder} is not a campaign's folder: it has no {FILE}")
+            campaign = read(folder / FILE)
+            if options.campaign:
+                other = difference(campaign, given(options.campaign))
+                if other:
+                    parser.error(f"{folder} is a campaign of other settings than {options.campaign} ({other}: the "
+                                 f"folder's first); resume it without naming a campaign, or choose another folder")
+            return folder, campaign
+        if not options.campaign or not options.out:
+            parser.error(f"give a campaign (a file, or one of {', '.join(PRESETS)}) and --out DIR, or --resume DIR")
+        campaign = given(options.campaign)
+    except ValueError as error:
+        parser.error(str(error))
+    folder = options.out
+    if (folder / FILE).exists():
+        parser.error(f"{folder} holds a campaign already: --resume {folder} goes on with it")
+    if folder.exists() and any(folder.iterdir()):
+        parser.error(f"{folder} is not empty: a new campaign needs a folder of its own")
+    folder.mkdir(parents=True, exist_ok=True)
+    write(campaign, folder)
+    return folder, campaign
+
+
+def finished(out: Path) -> bool:
+    return (out / "result.json").exists() and not incomplete(out / BAG, None)
+
+
+def episodes_of(out: Path) -> int:
+    """The episodes of a finished run (the last line of its generations.csv)."""
+    return int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="vsr-campaign", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("campaign", nargs="?", help=f"a campaign file, or a preset: {', '.join(PRESETS)}")
+    parser.add_argument("--out", type=Path, metavar="DIR", help="the new campaign's folder (new or empty)")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="go on with the campaign of DIR")
+    parser.add_argument("--learners", type=int, default=1, help="learner processes (default 1)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count(),
+                        help=f"simulation-worker processes (default: the cores, {os.cpu_count()})")
+    parser.add_argument("--slots", type=int, default=0,
+                        help="bodies each learner learns at once (default: its share of the runs in flight)")
+    parser.add_argument("--verify", type=float, default=EXTRA["verify"], metavar="F",
+                        help=f"the fraction of results a worker checks again (default {EXTRA['verify']})")
+    parser.add_argument("--key", type=Path, metavar="FILE",
+                        help=f"the deployment key (default: ${ENV}, else DIR/key, made for the campaign)")
+    add_discovery_option(parser)
+    options = parser.parse_args(argv)
+    if options.learners < 0 or options.workers < 0 or options.slots < 0:
+        parser.error("--learners, --workers and --slots must be >= 0")
+    if not 0 <= options.verify <= 1:
+        parser.error(f"--verify is a fraction of the results, in [0, 1]; got {options.verify}")
+    server = discovery_server(parser, options.discovery_server)
+    folder, campaign = settle(parser, options)
+    try:
+        key_file = the_key(options.key, folder)
+    except ValueError as error:
+        parser.error(str(error))
+    runs = campaign.runs()
+    progress, pending = Progress(), deque()
+    for planned in runs:
+        if finished(folder / planned.folder):
+            progress.runs_done += 1
+            progress.jobs_before += planned.jobs
+            progress.episodes_before += episodes_of(folder / planned.folder)
+        else:
+            pending.append(planned)
+    print(f"campaign {folder}: {len(runs)} runs, {progress.runs_done} finished, {len(pending)} to run "
+          f"({campaign.in_flight} at once)", flush=True)
+    if pending:
+        pool = Pool(folder, campaign, options, key_file, server)
+        code = pool.run(pending, progress, sum(r.jobs for r in runs), len(runs))
+        if code:
+            return code
+    return analyze_cli.main([str(folder)])
+
+
+class Pool:
+    """The campaign's nodes: the shared archive, learners and workers, and the manager
+    and recorder of each run in flight."""
+
+    def __init__(self, folder: Path, campaign: Campaign, options, key_file: Path, server: tuple):
+        self.folder, self.campaign, self.key_file, self.verify = folder, campaign, key_file, options.verify
+        self.env = os.environ | {PARENT: str(os.getpid())}     # each node ends when this process does
+        self.log = open(folder / "nodes.log", "a")
+        own_server = use_discovery_server(*server, self.env, self.log)
+        self.tag = uuid.uuid4().hex[:8]
+        in_flight = min(campaign.in_flight, len(campaign.runs()))
+        pop = max(r.config.pop for r in campaign.runs())
+        slots = options.slots or (options.learners and default_slots(pop * in_flight, options.learners,
+                                                                     options.workers))
+        self.archive_args = [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{self.tag}"]
+        self.archive = self.start(self.archive_args, self.log)
+        self.shared = own_server + [self.archive]
+        self.shared += [self.start([_executable("vsr-worker"), "--name", f"worker_{self.tag}_{i}"], self.log)
+                        for i in range(options.workers)]
+        self.shared += [self.start([_executable("vsr-learner"), "--name", f"learner_{self.tag}_{i}",
+                                    "--slots", str(slots)], self.log) for i in range(options.learners)]
+        self.archive_restarts = 0
+
+    def start(self, args, log, *ros_args) -> subprocess.Popen:
+        return subprocess.Popen(args[:1] + ["--key", str(self.key_file)] + args[1:] + list(ros_args), stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True, env=self.env)
+
+    def recorder(self, flight: Flight, append: bool) -> subprocess.Popen:
+        bag = self.folder / flight.planned.folder / BAG
+        return self.start([_executable("vsr-recorder"), "--out", str(bag), "--run", flight.run_id,
+                           "--name", f"recorder_{flight.run_id[:8]}"] + (["--append"] if append else []), flight.log)
+
+    def launch(self, planned: PlannedRun) -> Flight:
+        """Start a run: afresh, or from its bag if it has one."""
+        out = self.folder / planned.folder
+        out.mkdir(parents=True, exist_ok=True)
+        bag, run_id = out / BAG, uuid.uuid4().hex
+        if bag.exists():
+            if topics.RUN not in recovered_info(bag).topics:     # killed before its run was recorded
+                shutil.rmtree(bag)
+            else:
+                log = recovered(bag)
+                if log.config != planned.config:
+                    raise Failed(f"{bag} is the bag of another run ({log.config}), not of {planned.folder}")
+                run_id = log.run
+        resumed = bag.exists()
+        log = open(out / "nodes.log", "a")
+        manager = self.start(manager_arguments(planned.config, out, run_id, bag if resumed else None,
+                                               verify=self.verify), log, "-r", f"__node:=manager_{run_id[:8]}")
+        flight = Flight(planned, run_id, manager, None, log, resumed)
+        if not resumed:
+            flight.recorder = self.recorder(flight, append=False)
+        return flight
+
+    def run(self, pending: deque, progress: Progress, jobs_total: int, runs_total: int) -> int:
+        rclpy.init()
+        node = rclpy.create_node(f"campaign_{self.tag}")
+        trust = Trust(node, key_of(self.key_file))
+        flights = progress.flights
+
+        def heard(status: RunStatus) -> None:
+            flight = flights.get(status.run)
+            if flight is not None:
+                flight.first = flight.first or status
+                flight.last = status
+        trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
+        announced: set[str] = set()
+        trust.subscription(Run, topics.RUN, lambda r: announced.add(r.run), HEARD)
+        publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS)
+        live = sys.stderr.isatty()       # a bar in a terminal; elsewhere a line every LINE_PERIOD
+        bar = tqdm(total=jobs_total, initial=progress.jobs_before, unit="robot", desc="campaign", file=sys.stderr,
+                   dynamic_ncols=True, disable=not live)
+        started, told, printed, code = time.monotonic(), 0.0, 0.0, 0
+        try:
+            while pending or flights:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                while pending and len(flights) < self.campaign.in_flight:
+                    flight = self.launch(pending.popleft())
+                    flights[flight.run_id] = flight
+                for flight in list(flights.values()):
+                    if self.tend(flight, announced):
+                        del flights[flight.run_id]
+                        flight.log.close()
+                        progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
+                        tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
+                self.keep_archive()
+                if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
+                    told = time.monotonic()
+                    status = self.status(progress, jobs_total, runs_total, told - started)
+                    bar.update(status.jobs_done - bar.n)
+                    bar.set_postfix_str(f"runs {status.runs_done}/{runs_total} ({status.runs_in_flight} in flight), "
+                                        f"episodes {status.episodes}, {status.episodes_per_s:.2f}/s", refresh=True)
+                    if not live and (told - printed >= LINE_PERIOD or not (pending or flights)):
+                        printed = told
+                        print(line(status), file=sys.stderr, flush=True)
+                    publish(status)
+        except Failed as failure:
+            print(f"\nvsr-campaign: {failure}; what is finished is kept: --resume {self.folder} goes on",
+                  file=sys.stderr)
+            code = 1
+        except (KeyboardInterrupt, ExternalShutdownException):
+            print(f"\ninterrupted: stopping the nodes; --resume {self.folder} goes on", file=sys.stderr)
+            code = 130
+        finally:
+            bar.close()
+            stop([f.manager for f in flights.values()] + [f.recorder for f in flights.values() if f.recorder]
+                 + self.shared)
+            node.destroy_node()
+            rclpy.try_shutdown()
+            self.log.close()
+        return code
+
+    def tend(self, flight: Flight, announced: set) -> bool:
+        """True once the run has finished and its bag is whole; Failed if it cannot go on."""
+        where = self.folder / flight.planned.folder
+        if flight.recorder is None and flight.run_id in announced:      # a resumed run is read: record it
+            flight.recorder = self.recorder(flight, append=True)
+        if flight.recorder is not None and flight.recorder.poll() not in (None, 0) and flight.manager.poll() is None:
+            flight.restarts += 1                                   # a dead recorder: another appends to the bag
+            if flight.restarts > RESTARTS:
+                raise Failed(f"the recorder of {flight.planned.folder} died {flight.restarts} times")
+            recovered_info(where / BAG)
+            flight.recorder = self.recorder(flight, append=True)
+        code = flight.manager.poll()
+        if code is None:
+            return False
+        if code != 0:
+            raise Failed(f"the manager of {flight.planned.folder} failed (exit {code}): see {where}/nodes.log")
+        flight.ended = flight.ended or time.monotonic()
+        if flight.recorder is None or flight.recorder.poll() is None:    # it stops once it has the run's end
+            if time.monotonic() - flight.ended < STOP_GRACE:
+                return False
+            if flight.recorder is not None:
+                stop([flight.recorder])
+        missing = incomplete(where / BAG, flight.run_id)
+        if missing:
+            raise Failed(f"{flight.planned.folder} finished, but its bag is not whole: {missing}")
+        return True
+
+    def keep_archive(self) -> None:
+        if self.archive.poll() is None:
+            return
+        self.archive_restarts += 1
+        print(f"\nthe archive ended (exit {self.archive.returncode}); starting another "
+              f"({self.archive_restarts} of {RESTARTS})", file=sys.stderr, flush=True)
+        if self.archive_restarts > RESTARTS:
+            raise Failed(f"the archive died {self.archive_restarts} times")
+        self.shared.remove(self.archive)
+        self.archive = self.start(self.archive_args, self.log)
+        self.shared.insert(0, self.archive)
+
+    def status(self, progress: Progress, jobs_total: int, runs_total: int, elapsed: float) -> CampaignStatus:
+        flights = progress.flights.values()
+        jobs = progress.jobs_before + sum(f.last.jobs_done for f in flights if f.last)
+        episodes = progress.episodes_before + sum(f.last.episodes for f in flights if f.last)
+        # Learned this session: a resumed run's first status counts what its bag gave back.
+        learned = sum(f.last.episodes - (f.first.episodes if f.resumed else 0) for f in flights if f.last)
+        learned_jobs = sum(f.last.jobs_done - (f.first.jobs_done if f.resumed else 0) for f in flights if f.last)
+        learned += progress.session_episodes
+        learned_jobs += progress.session_jobs
+        return CampaignStatus(campaign=str(self.folder.resolve()), runs_done=progress.runs_done,
+                              runs_in_flight=len(progress.flights), runs_total=runs_total, jobs_done=jobs,
+                              jobs_total=jobs_total, episodes=episodes,
+                              episodes_per_s=learned / elapsed if elapsed > 0 else 0.0, elapsed=elapsed,
+                              eta=elapsed / learned_jobs * (jobs_total - jobs) if learned_jobs else float("nan"))
+
+
+def line(status: CampaignStatus) -> str:
+    """The progress line of a log file."""
+    return (f"runs {status.runs_done}/{status.runs_total} ({status.runs_in_flight} in flight), "
+            f"jobs {status.jobs_done}/{status.jobs_total}, episodes {status.episodes} "
+            f"({status.episodes_per_s:.2f}/s), elapsed {seconds(status.elapsed)}, ETA {seconds(status.eta)}")
+
+
+def recovered_info(bag: Path):
+    """The BagInfo of a bag, recovered first if its writer was killed."""
+    try:
+        return check(bag)
+    except IncompleteBag:
+        recover(bag)
+        return check(bag)

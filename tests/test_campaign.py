@@ -1,0 +1,199 @@
+"""Campaigns: the file and its checks, the runs it makes, and vsr-campaign on a real pool
+of nodes, uninterrupted and killed then resumed, against vsr-evolve's files."""
+import math
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+import yaml
+from ros_helpers import executable, key, output, start
+from test_launch import processes_on_domain
+
+from vsr_evolution import campaign_cli
+from vsr_evolution.campaign import FILE, PRESETS, difference, parse, preset, read
+from vsr_evolution.run import RunConfig
+from vsr_msgs.msg import CampaignStatus
+from vsr_msgs_py import topics
+
+SMOKE = preset("smoke")
+FILES = ("generations.csv", "result.json")
+GOOD = {"tasks": ["steps", "carry"], "strategies": ["no-bo", "best-many"], "seeds": 2,
+        "budget": {"pop": 4, "gens": 2, "evals": 5, "n0": 2}, "stages": ["evolution"], "in_flight": 2}
+
+
+def campaign(**changes):
+    return parse(GOOD | changes, "test.yaml")
+
+
+def test_presets_parse_and_paper_is_the_papers_experiment():
+    for name in PRESETS:
+        preset(name)
+    paper = preset("paper")
+    assert len(paper.runs()) == 9 * 4 * 20
+    assert paper.runs()[0].config == RunConfig(task="simple", strategy="no-bo", seed=0)   # the paper's budget
+
+
+def test_runs_seed_first_with_their_folders():
+    runs = campaign().runs()
+    assert [(r.config.seed, r.config.task, r.config.strategy) for r in runs] == [
+        (s, t, k) for s in (0, 1) for t in ("steps", "carry") for k in ("no-bo", "best-many")]
+    assert runs[3].folder == Path("evolution/carry/best-many/seed0")
+    assert runs[3].config == RunConfig(task="carry", strategy="best-many", seed=0, pop=4, gens=2, evals=5, n0=2)
+    assert runs[3].jobs == 8
+    assert campaign(seeds=[7, 3]).seeds == (7, 3)
+
+
+@pytest.mark.parametrize("changes, said", [
+    ({"task": ["simple"]}, "unknown key 'task'"),
+    ({"tasks": ["simple", "swim"]}, "unknown task 'swim' in tasks"),
+    ({"strategies": ["best-all"]}, "unknown strategy 'best-all' in strategies"),
+    ({"strategies": []}, "strategies must be a non-empty list"),
+    ({"tasks": ["steps", "steps"]}, "tasks names one twice"),
+    ({"budget": {"pop": 4, "evals": 5, "n0": 8}}, "budget: n0 = 8 is more than evals = 5"),
+    ({"budget": {"pop": 0}}, "budget: pop must be a positive integer"),
+    ({"budget": {"pop": "4"}}, "budget: parameter pop must be of type int"),
+    ({"budget": {"seed": 3}}, "unknown budget key 'seed' (the campaign sets it per run)"),
+    ({"budget": {"popsize": 3}}, "unknown budget key 'popsize'"),
+    ({"seeds": 0}, "seeds must be"),
+    ({"seeds": [1, 1]}, "seeds must be"),
+    ({"seeds": [True]}, "seeds must be"),
+    ({"in_flight": 0}, "in_flight must be a positive integer"),
+    ({"stages": ["evolution", "potential"]}, "stage 'potential' is not built yet"),
+    ({"stages": ["bo"]}, "unknown stage 'bo' in stages"),
+])
+def test_a_bad_campaign_is_named(changes, said):
+    with pytest.raises(ValueError, match="^test.yaml: ") as raised:
+        campaign(**changes)
+    assert said in str(raised.value)
+
+
+def test_a_missing_key_and_a_file_that_is_not_yaml(tmp_path):
+    with pytest.raises(ValueError, match="missing key 'in_flight'"):
+        parse({k: v for k, v in GOOD.items() if k != "in_flight"}, "x")
+    path = tmp_path / "c.yaml"
+    path.write_text("tasks: [simple\n")
+    with pytest.raises(ValueError, match="is not YAML"):
+        read(path)
+    with pytest.raises(ValueError, match="cannot read the campaign file"):
+        read(tmp_path / "none.yaml")
+
+
+def test_difference_names_the_first_setting():
+    assert difference(campaign(), campaign()) == ""
+    assert difference(campaign(), campaign(in_flight=3)) == "in_flight: 2 against 3"
+
+
+def vsr_campaign(capsys, *args) -> tuple[int, str]:
+    """vsr-campaign in this process, for input it refuses: its exit code and what it said."""
+    with pytest.raises(SystemExit) as ended:
+        campaign_cli.main(list(args))
+    return ended.value.code, capsys.readouterr().err
+
+
+def test_bad_input_starts_nothing_and_overwrites_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(GOOD | {"tasks": ["swim"]}))
+    code, said = vsr_campaign(capsys, str(bad), "--out", str(tmp_path / "new"))
+    assert code == 2 and "unknown task 'swim' in tasks" in said
+    assert not (tmp_path / "new").exists()
+
+    code, said = vsr_campaign(capsys, "--resume", str(tmp_path))  # not a campaign's folder
+    assert code == 2 and f"{tmp_path} is not a campaign's folder: it has no {FILE}" in said
+
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    (folder / FILE).write_text(yaml.safe_dump(SMOKE.as_dict()))
+    before = (folder / FILE).read_bytes()
+    code, said = vsr_campaign(capsys, "smoke", "--out", str(folder))
+    assert code == 2 and f"--resume {folder} goes on with it" in said
+    good = tmp_path / "good.yaml"
+    good.write_text(yaml.safe_dump(GOOD))
+    code, said = vsr_campaign(capsys, "--resume", str(folder), str(good))  # another campaign file
+    assert code == 2 and "is a campaign of other settings than" in said
+    assert "tasks: ['steps'] against ['steps', 'carry']" in said
+    code, said = vsr_campaign(capsys, str(good), "--out", str(tmp_path))  # a folder with other things in it
+    assert code == 2 and "is not empty" in said
+    assert (folder / FILE).read_bytes() == before and sorted(p.name for p in folder.iterdir()) == [FILE]
+
+
+def smoke_args(run) -> list[str]:
+    c = run.config
+    return ["--task", c.task, "--strategy", c.strategy, "--pop", str(c.pop), "--gens", str(c.gens),
+            "--evals", str(c.evals), "--n0", str(c.n0), "--seed", str(c.seed)]
+
+
+@pytest.fixture(scope="module")
+def references(tmp_path_factory) -> dict:
+    """vsr-evolve's folder for each run of the smoke campaign, evolved side by side."""
+    folders = {run.folder: tmp_path_factory.mktemp("evolved") for run in SMOKE.runs()}
+    evolving = [subprocess.Popen([executable("vsr-evolve"), *smoke_args(run), "--out", str(folders[run.folder])],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for run in SMOKE.runs()]
+    assert [process.wait(timeout=600) for process in evolving] == [0] * len(evolving)
+    return folders
+
+
+def same_as_evolve(folder: Path, references: dict) -> None:
+    for run, reference in references.items():
+        assert [(folder / run / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES], run
+
+
+@pytest.mark.slow
+def test_the_smoke_campaign_gives_vsr_evolves_files_its_analysis_and_its_progress(tmp_path, references, ros_context,
+                                                                                 executor):
+    """Three runs, two at once, on one pool of 1 learner and 2 workers; a watcher hears
+    the campaign's progress on /vsr/campaign, signed."""
+    node = rclpy.create_node("watcher", context=ros_context)
+    heard = []
+    node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
+    folder = tmp_path / "c"
+    process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
+    deadline = time.monotonic() + 600
+    executor.add_node(node)
+    while process.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    assert process.wait(timeout=60) == 0, output(process) + (folder / "nodes.log").read_text()
+    for _ in range(20):                             # the last status, if it is still on its way
+        executor.spin_once(timeout_sec=0.05)
+    same_as_evolve(folder, references)
+    assert yaml.safe_load((folder / FILE).read_text()) == SMOKE.as_dict()
+    rows = (folder / "analysis" / "runs.csv").read_text().splitlines()
+    assert len(rows) == 4 and "evolution/steps/best-one/seed1" in rows[1]
+    assert (folder / "analysis" / "qstar_steps.png").read_bytes()[:4] == b"\x89PNG"
+    assert "runs 3/3 (0 in flight), jobs 12/12, episodes 36" in output(process)
+    assert heard and all(key().verify(msg) for msg in heard)
+    last = heard[-1]
+    assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
+        (3, 0, 3, 12, 12, 36)
+    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and not math.isnan(last.elapsed)
+    assert max(msg.runs_in_flight for msg in heard) == 2
+
+
+@pytest.mark.slow
+def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_domain):
+    """SIGKILL once the first run is finished and the others are in flight; --resume
+    keeps the finished run as it is and ends with vsr-evolve's files."""
+    folder = tmp_path / "c"
+    process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
+    first = folder / SMOKE.runs()[0].folder / "result.json"
+    deadline = time.monotonic() + 600
+    while not first.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert process.poll() is None, output(process)
+    kept = first.stat().st_mtime_ns
+    os.kill(process.pid, signal.SIGKILL)            # its nodes run in sessions of their own and end with it
+    process.wait()
+    while processes_on_domain(ros_domain) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert processes_on_domain(ros_domain) == {}
+    assert not (folder / SMOKE.runs()[-1].folder / "result.json").exists()
+    resumed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"])
+    assert resumed.wait(timeout=600) == 0, output(resumed) + (folder / "nodes.log").read_text()
+    said = output(resumed)
+    assert f"campaign {folder}: 3 runs, 1 finished, 2 to run" in said
+    assert first.stat().st_mtime_ns == kept
+    same_as_evolve(folder, references)
+    assert (folder / "analysis" / "runs.csv").read_text().count("\n") == 4
