@@ -1,6 +1,6 @@
 """Campaigns: the file and its checks, the runs it makes, and vsr-campaign on a real pool
 of nodes, uninterrupted and killed then resumed, against vsr-evolve's files."""
-import math
+import re
 import os
 import signal
 import subprocess
@@ -120,6 +120,21 @@ def test_bad_input_starts_nothing_and_overwrites_nothing(tmp_path, capsys):
     assert (folder / FILE).read_bytes() == before and sorted(p.name for p in folder.iterdir()) == [FILE]
 
 
+def test_an_out_that_is_a_file_or_an_unreadable_key_starts_nothing(tmp_path, capsys, monkeypatch):
+    (tmp_path / "file").write_text("")
+    code, said = vsr_campaign(capsys, "smoke", "--out", str(tmp_path / "file"))
+    assert code == 2 and "is a file" in said
+    monkeypatch.setenv("VSR_KEY", str(tmp_path / "no-key"))
+    code, said = vsr_campaign(capsys, "smoke", "--out", str(tmp_path / "new"))
+    assert code == 2 and "cannot read a deployment key" in said and not (tmp_path / "new").exists()
+
+
+def test_a_campaign_file_reads_numbers_as_ros_does(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(GOOD | {"budget": {}}).replace("budget: {}", "budget: {il_sigma: 1e-3}"))
+    assert read(path).budget["il_sigma"] == 0.001       # YAML 1.1 alone would make it a string
+
+
 def smoke_args(run) -> list[str]:
     c = run.config
     return ["--task", c.task, "--strategy", c.strategy, "--pop", str(c.pop), "--gens", str(c.gens),
@@ -168,7 +183,7 @@ def test_the_smoke_campaign_gives_vsr_evolves_files_its_analysis_and_its_progres
     last = heard[-1]
     assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
         (3, 0, 3, 12, 12, 36)
-    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and not math.isnan(last.elapsed)
+    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
     assert max(msg.runs_in_flight for msg in heard) == 2
 
 
@@ -186,6 +201,8 @@ def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_d
     kept = first.stat().st_mtime_ns
     os.kill(process.pid, signal.SIGKILL)            # its nodes run in sessions of their own and end with it
     process.wait()
+    in_flight = [run.folder for run in SMOKE.runs()
+                 if (folder / run.folder / "bag").exists() and not (folder / run.folder / "result.json").exists()]
     while processes_on_domain(ros_domain) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert processes_on_domain(ros_domain) == {}
@@ -193,7 +210,9 @@ def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_d
     resumed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"])
     assert resumed.wait(timeout=600) == 0, output(resumed) + (folder / "nodes.log").read_text()
     said = output(resumed)
-    assert f"campaign {folder}: 3 runs, 1 finished, 2 to run" in said
-    assert first.stat().st_mtime_ns == kept
+    done = int(re.search(rf"campaign {folder}: 3 runs, (\d) finished, \d to run", said).group(1))
+    assert 1 <= done < 3 and first.stat().st_mtime_ns == kept
+    assert in_flight                                # and each went on from its bag, in a second file of it
+    assert all((folder / run / "bag" / "bag_1.mcap").exists() for run in in_flight), said
     same_as_evolve(folder, references)
     assert (folder / "analysis" / "runs.csv").read_text().count("\n") == 4

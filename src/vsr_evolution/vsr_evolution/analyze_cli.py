@@ -6,7 +6,9 @@ Mann-Whitney U tests with Benjamini-Hochberg correction, as in the paper. Writes
 runs.csv, generations.csv, tests.csv, PNG figures (fitness, diversity, q*, descriptors
 per task) and summary.md into --out. A run that did not finish counts with the
 generations it completed (and says so). Given a campaign's folder (vsr-campaign), it
-analyses the campaign's runs, each named by its folder, into DIR/analysis.
+analyses the campaign's runs, each named by its folder, into DIR/analysis; a run whose
+bag is unreadable (killed: vsr-bag recover mends it) or has no complete generation yet
+is left out, and said so.
 """
 import argparse
 import sys
@@ -50,7 +52,15 @@ def main(argv=None) -> int:
         else:
             bags = [(bag, None) for bag in options.bags]
         for bag, name in bags:
-            logs = read_runs(bag, results="none")
+            try:
+                logs = read_runs(bag, results="none")
+                if name and not any(log.last_complete() >= 0 for log in logs.values()):
+                    raise ValueError("no generation is complete")
+            except Exception as error:
+                if name is None:                     # a bag asked for by name: its error is the answer
+                    raise
+                print(f"{name}: left out ({error})", file=sys.stderr)     # a campaign's run not far enough yet
+                continue
             for run_id, log in logs.items():
                 if run_id in seen:
                     print(f"{bag}: run {run_id} is in an earlier bag too; counted once", file=sys.stderr)

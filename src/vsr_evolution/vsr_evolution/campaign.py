@@ -22,7 +22,7 @@ from pathlib import Path
 import yaml
 
 from vsr_evolution.run import RunConfig
-from vsr_evolution.settings import DEFAULTS, typed
+from vsr_evolution.settings import DEFAULTS, ros_yaml, typed
 from vsr_learner.strategies import STRATEGIES
 from vsr_sim.tasks import TASKS
 
@@ -46,8 +46,8 @@ class Campaign:
 
     def runs(self) -> list["PlannedRun"]:
         """Every run of the campaign, in the order they start."""
-        return [PlannedRun("evolution", RunConfig(task=task, strategy=strategy, seed=seed, **self.budget))
-                for seed in self.seeds for task in self.tasks for strategy in self.strategies]
+        return [PlannedRun(stage, RunConfig(task=task, strategy=strategy, seed=seed, **self.budget))
+                for stage in self.stages for seed in self.seeds for task in self.tasks for strategy in self.strategies]
 
     def as_dict(self) -> dict:
         """The settings as the campaign's folder keeps them (every default written out)."""
@@ -142,7 +142,7 @@ def read(path: Path) -> Campaign:
     except OSError as error:
         raise ValueError(f"cannot read the campaign file {path}: {error.strerror}") from None
     try:
-        values = yaml.safe_load(text)
+        values = ros_yaml(text)
     except yaml.YAMLError as error:
         raise ValueError(f"{path} is not YAML: {error}") from None
     return parse(values, str(path))
@@ -153,7 +153,7 @@ def preset(name: str) -> Campaign:
     if name not in PRESETS:
         raise ValueError(f"no preset {name!r}; the presets are {', '.join(PRESETS)}")
     text = resources.files("vsr_evolution").joinpath("presets", f"{name}.yaml").read_text()
-    return parse(yaml.safe_load(text), f"preset {name}")
+    return parse(ros_yaml(text), f"preset {name}")
 
 
 def given(what: str) -> Campaign:

@@ -3,8 +3,9 @@ vsr_evolution.campaign and the README's "Campaigns") on one pool of nodes: one a
 L learners and W simulation workers serve every run, and up to `in_flight` runs (each
 its manager and recorder) are in flight at once, so that the pool keeps busy while a
 run waits at its generation barrier. Each run's files (generations.csv, result.json,
-run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/, the same
-files as vsr-evolve's with the same options, byte for byte; DIR/campaign.yaml holds the
+run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/; its
+generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
+DIR/campaign.yaml holds the
 resolved settings, DIR/analysis/ the figures and tests of vsr-analyze at the end.
 One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, and the
 same to /vsr/campaign (vsr_msgs/CampaignStatus) for remote watching. Stopped or killed,
@@ -34,6 +35,7 @@ from vsr_evolution.campaign import FILE, PRESETS, Campaign, PlannedRun, differen
 from vsr_evolution.launch_cli import (BAG, RESTARTS, STOP_GRACE, _executable, add_discovery_option,
                                       default_slots, discovery_server, incomplete, manager_arguments, recovered,
                                       stop, the_key, use_discovery_server)
+from vsr_evolution.runlog import read_run
 from vsr_evolution.settings import EXTRA
 from vsr_msgs.msg import CampaignStatus, Run, RunStatus
 from vsr_msgs_py import topics
@@ -60,17 +62,16 @@ class Flight:
     manager: subprocess.Popen
     recorder: subprocess.Popen | None    # None until a resumed run's manager has announced it
     log: object
-    resumed: bool
     ended: float | None = None           # when its manager exited 0
     restarts: int = 0
-    first: RunStatus | None = None       # its first status this session (a resumed run's replayed part)
+    replayed: tuple[int, int] = (0, 0)  # jobs and episodes its bag gives back (a resumed run's)
     last: RunStatus | None = None
 
 
 @dataclass
 class Progress:
-    jobs_before: int = 0                 # jobs and episodes of the runs finished before
-    episodes_before: int = 0
+    jobs_finished: int = 0               # jobs and episodes of the finished runs
+    episodes_finished: int = 0
     runs_done: int = 0
     session_jobs: int = 0                # jobs and episodes learned this session by runs finished in it
     session_episodes: int = 0
@@ -79,12 +80,11 @@ class Progress:
 
     def finish(self, flight: Flight, episodes: int) -> None:
         """Count a run that finished this session."""
-        replayed = flight.first if flight.resumed and flight.first else None
         self.runs_done += 1
-        self.jobs_before += flight.planned.jobs
-        self.episodes_before += episodes
-        self.session_jobs += flight.planned.jobs - (replayed.jobs_done if replayed else 0)
-        self.session_episodes += episodes - (replayed.episodes if replayed else 0)
+        self.jobs_finished += flight.planned.jobs
+        self.episodes_finished += episodes
+        self.session_jobs += flight.planned.jobs - flight.replayed[0]
+        self.session_episodes += episodes - flight.replayed[1]
 
 
 def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
@@ -110,6 +110,8 @@ def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
     except ValueError as error:
         parser.error(str(error))
     folder = options.out
+    if folder.exists() and not folder.is_dir():
+        parser.error(f"{folder} is a file: a campaign needs a folder of its own")
     if (folder / FILE).exists():
         parser.error(f"{folder} holds a campaign already: --resume {folder} goes on with it")
     if folder.exists() and any(folder.iterdir()):
@@ -119,13 +121,17 @@ def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
     return folder, campaign
 
 
-def finished(out: Path) -> bool:
-    return (out / "result.json").exists() and not incomplete(out / BAG, None)
-
-
-def episodes_of(out: Path) -> int:
-    """The episodes of a finished run (the last line of its generations.csv)."""
-    return int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
+def finished(out: Path, planned: PlannedRun) -> int | None:
+    """The episodes of a run whose files are written and whose bag is whole, None if it
+    is not finished; ValueError if its bag is another run's."""
+    try:
+        log = read_run(out / BAG, results="none")
+        episodes = int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
+    except Exception:          # no bag, a killed or broken one, no files yet: resumed (or started) later
+        return None
+    if log.config != planned.config:
+        raise ValueError(f"{out / BAG} is the bag of another run ({log.config}), not of {planned.folder}")
+    return episodes if log.finished and (out / "result.json").exists() else None
 
 
 def main(argv=None) -> int:
@@ -150,20 +156,27 @@ def main(argv=None) -> int:
     if not 0 <= options.verify <= 1:
         parser.error(f"--verify is a fraction of the results, in [0, 1]; got {options.verify}")
     server = discovery_server(parser, options.discovery_server)
+    if options.key or os.environ.get(ENV):
+        try:
+            key_of(options.key or os.environ[ENV])       # readable before anything is written
+        except ValueError as error:
+            parser.error(str(error))
     folder, campaign = settle(parser, options)
-    try:
-        key_file = the_key(options.key, folder)
-    except ValueError as error:
-        parser.error(str(error))
+    key_file = the_key(options.key, folder)
     runs = campaign.runs()
     progress, pending = Progress(), deque()
     for planned in runs:
-        if finished(folder / planned.folder):
-            progress.runs_done += 1
-            progress.jobs_before += planned.jobs
-            progress.episodes_before += episodes_of(folder / planned.folder)
-        else:
+        try:
+            episodes = finished(folder / planned.folder, planned)
+        except ValueError as error:
+            print(f"vsr-campaign: {error}; nothing was started", file=sys.stderr)
+            return 1
+        if episodes is None:
             pending.append(planned)
+        else:
+            progress.runs_done += 1
+            progress.jobs_finished += planned.jobs
+            progress.episodes_finished += episodes
     print(f"campaign {folder}: {len(runs)} runs, {progress.runs_done} finished, {len(pending)} to run "
           f"({campaign.in_flight} at once)", flush=True)
     if pending:
@@ -210,20 +223,27 @@ class Pool:
         """Start a run: afresh, or from its bag if it has one."""
         out = self.folder / planned.folder
         out.mkdir(parents=True, exist_ok=True)
-        bag, run_id = out / BAG, uuid.uuid4().hex
+        bag, run_id, replayed = out / BAG, uuid.uuid4().hex, (0, 0)
         if bag.exists():
-            if topics.RUN not in recovered_info(bag).topics:     # killed before its run was recorded
-                shutil.rmtree(bag)
-            else:
-                log = recovered(bag)
-                if log.config != planned.config:
-                    raise Failed(f"{bag} is the bag of another run ({log.config}), not of {planned.folder}")
-                run_id = log.run
+            try:
+                if topics.RUN not in recovered_info(bag).topics:
+                    shutil.rmtree(bag)
+                    tqdm.write(f"{bag} held no run (its recorder was killed first): {planned.folder} starts afresh",
+                               file=sys.stderr)
+                else:
+                    log = recovered(bag)
+                    if log.config != planned.config:
+                        raise Failed(f"{bag} is the bag of another run ({log.config}), not of {planned.folder}")
+                    run_id, replayed = log.run, (len(log.learned), len(log.learned) * planned.config.evals)
+            except Failed:
+                raise
+            except Exception as error:        # whatever the reader says of a broken bag, said as such
+                raise Failed(f"cannot resume {planned.folder} from {bag}: {error}") from None
         resumed = bag.exists()
         log = open(out / "nodes.log", "a")
         manager = self.start(manager_arguments(planned.config, out, run_id, bag if resumed else None,
                                                verify=self.verify), log, "-r", f"__node:=manager_{run_id[:8]}")
-        flight = Flight(planned, run_id, manager, None, log, resumed)
+        flight = Flight(planned, run_id, manager, None, log, replayed=replayed)
         if not resumed:
             flight.recorder = self.recorder(flight, append=False)
         return flight
@@ -237,15 +257,15 @@ class Pool:
         def heard(status: RunStatus) -> None:
             flight = flights.get(status.run)
             if flight is not None:
-                flight.first = flight.first or status
                 flight.last = status
         trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
         announced: set[str] = set()
         trust.subscription(Run, topics.RUN, lambda r: announced.add(r.run), HEARD)
         publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS)
         live = sys.stderr.isatty()       # a bar in a terminal; elsewhere a line every LINE_PERIOD
-        bar = tqdm(total=jobs_total, initial=progress.jobs_before, unit="robot", desc="campaign", file=sys.stderr,
-                   dynamic_ncols=True, disable=not live)
+        bar = tqdm(total=jobs_total, initial=progress.jobs_finished, unit="robot", desc="campaign", file=sys.stderr,
+                   dynamic_ncols=True, disable=not live,
+                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} robots, {postfix}")
         started, told, printed, code = time.monotonic(), 0.0, 0.0, 0
         try:
             while pending or flights:
@@ -257,7 +277,10 @@ class Pool:
                     if self.tend(flight, announced):
                         del flights[flight.run_id]
                         flight.log.close()
-                        progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
+                        episodes = finished(self.folder / flight.planned.folder, flight.planned)
+                        if episodes is None:
+                            raise Failed(f"{flight.planned.folder} ended, but its files are not whole")
+                        progress.finish(flight, episodes)
                         tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
                 self.keep_archive()
                 if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
@@ -265,7 +288,8 @@ class Pool:
                     status = self.status(progress, jobs_total, runs_total, told - started)
                     bar.update(status.jobs_done - bar.n)
                     bar.set_postfix_str(f"runs {status.runs_done}/{runs_total} ({status.runs_in_flight} in flight), "
-                                        f"episodes {status.episodes}, {status.episodes_per_s:.2f}/s", refresh=True)
+                                        f"episodes {status.episodes}, {status.episodes_per_s:.2f}/s, "
+                                        f"elapsed {seconds(status.elapsed)}, ETA {seconds(status.eta)}", refresh=True)
                     if not live and (told - printed >= LINE_PERIOD or not (pending or flights)):
                         printed = told
                         print(line(status), file=sys.stderr, flush=True)
@@ -295,8 +319,12 @@ class Pool:
             flight.restarts += 1                                   # a dead recorder: another appends to the bag
             if flight.restarts > RESTARTS:
                 raise Failed(f"the recorder of {flight.planned.folder} died {flight.restarts} times")
-            recovered_info(where / BAG)
-            flight.recorder = self.recorder(flight, append=True)
+            if (where / BAG).exists():
+                try:
+                    recovered_info(where / BAG)
+                except Exception as error:
+                    raise Failed(f"the bag of {flight.planned.folder} cannot be recovered: {error}") from None
+            flight.recorder = self.recorder(flight, append=(where / BAG).exists())
         code = flight.manager.poll()
         if code is None:
             return False
@@ -317,21 +345,21 @@ class Pool:
         if self.archive.poll() is None:
             return
         self.archive_restarts += 1
-        print(f"\nthe archive ended (exit {self.archive.returncode}); starting another "
-              f"({self.archive_restarts} of {RESTARTS})", file=sys.stderr, flush=True)
         if self.archive_restarts > RESTARTS:
             raise Failed(f"the archive died {self.archive_restarts} times")
+        tqdm.write(f"the archive ended (exit {self.archive.returncode}); starting another "
+                   f"({self.archive_restarts} of {RESTARTS})", file=sys.stderr)
         self.shared.remove(self.archive)
         self.archive = self.start(self.archive_args, self.log)
         self.shared.insert(0, self.archive)
 
     def status(self, progress: Progress, jobs_total: int, runs_total: int, elapsed: float) -> CampaignStatus:
         flights = progress.flights.values()
-        jobs = progress.jobs_before + sum(f.last.jobs_done for f in flights if f.last)
-        episodes = progress.episodes_before + sum(f.last.episodes for f in flights if f.last)
-        # Learned this session: a resumed run's first status counts what its bag gave back.
-        learned = sum(f.last.episodes - (f.first.episodes if f.resumed else 0) for f in flights if f.last)
-        learned_jobs = sum(f.last.jobs_done - (f.first.jobs_done if f.resumed else 0) for f in flights if f.last)
+        jobs = progress.jobs_finished + sum(f.last.jobs_done for f in flights if f.last)
+        episodes = progress.episodes_finished + sum(f.last.episodes for f in flights if f.last)
+        # Learned this session: not what the bags of resumed runs gave back.
+        learned = sum(max(f.last.episodes - f.replayed[1], 0) for f in flights if f.last)
+        learned_jobs = sum(max(f.last.jobs_done - f.replayed[0], 0) for f in flights if f.last)
         learned += progress.session_episodes
         learned_jobs += progress.session_jobs
         return CampaignStatus(campaign=str(self.folder.resolve()), runs_done=progress.runs_done,

@@ -3,8 +3,9 @@
 It subscribes to the system's topics (topics.RECORDED: run, generations, results, with
 every sample of every learned robot, generation figures, status, heartbeats) with the
 types and QoS the system's publishers use, whatever others offer on those names, so
-latched messages published before it started are recorded too. A result, generation or run is flushed to disk as it comes
-(a killed run loses at most the job in flight); the rest every few seconds. With
+latched messages published before it started are recorded too. A result, generation or
+run is flushed to disk as it comes (a killed run loses at most the job in flight); the
+rest every few seconds. With
 `--run RUN_ID` it records that run only (other runs on the domain are skipped; the
 heartbeats of the shared nodes are kept) and closes the bag once the run's end is
 recorded. It records only what is signed with the deployment key and fits the run's

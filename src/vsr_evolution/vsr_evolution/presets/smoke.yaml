@@ -1,4 +1,4 @@
-# Minutes: three runs of a tiny budget, two at once; the tests' campaign.
+# About a minute: three runs of a tiny budget, two at once; the tests' campaign.
 tasks: [steps]
 strategies: [no-bo, individual, best-one]
 seeds: [1]
