@@ -5,8 +5,8 @@ its manager and recorder) are in flight at once, so that the pool keeps busy whi
 run waits at its generation barrier. Each run's files (generations.csv, result.json,
 run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/; its
 generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
-DIR/campaign.yaml holds the
-resolved settings, DIR/analysis/ the figures and tests of vsr-analyze at the end.
+DIR/campaign.yaml holds the resolved settings, DIR/analysis/ the figures and tests of
+vsr-analyze at the end.
 One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, and the
 same to /vsr/campaign (vsr_msgs/CampaignStatus) for remote watching. Stopped or killed,
 `vsr-campaign --resume DIR` goes on: finished runs are kept as they are, unfinished
@@ -77,12 +77,15 @@ class Progress:
     session_episodes: int = 0
     flights: dict = field(default_factory=dict)      # run id -> Flight
 
+    def count(self, planned: PlannedRun, episodes: int) -> None:
+        """Count a finished run."""
+        self.runs_done += 1
+        self.jobs_finished += planned.jobs
+        self.episodes_finished += episodes
 
     def finish(self, flight: Flight, episodes: int) -> None:
-        """Count a run that finished this session."""
-        self.runs_done += 1
-        self.jobs_finished += flight.planned.jobs
-        self.episodes_finished += episodes
+        """Count a run that finished this session, and what it learned in it."""
+        self.count(flight.planned, episodes)
         self.session_jobs += flight.planned.jobs - flight.replayed[0]
         self.session_episodes += episodes - flight.replayed[1]
 
@@ -126,12 +129,17 @@ def finished(out: Path, planned: PlannedRun) -> int | None:
     is not finished; ValueError if its bag is another run's."""
     try:
         log = read_run(out / BAG, results="none")
-        episodes = int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
+        episodes = episodes_of(out)
     except Exception:          # no bag, a killed or broken one, no files yet: resumed (or started) later
         return None
     if log.config != planned.config:
         raise ValueError(f"{out / BAG} is the bag of another run ({log.config}), not of {planned.folder}")
     return episodes if log.finished and (out / "result.json").exists() else None
+
+
+def episodes_of(out: Path) -> int:
+    """The episodes of a run whose files are written (the last row of its generations.csv)."""
+    return int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
 
 
 def main(argv=None) -> int:
@@ -174,9 +182,7 @@ def main(argv=None) -> int:
         if episodes is None:
             pending.append(planned)
         else:
-            progress.runs_done += 1
-            progress.jobs_finished += planned.jobs
-            progress.episodes_finished += episodes
+            progress.count(planned, episodes)
     print(f"campaign {folder}: {len(runs)} runs, {progress.runs_done} finished, {len(pending)} to run "
           f"({campaign.in_flight} at once)", flush=True)
     if pending:
@@ -197,8 +203,9 @@ class Pool:
         self.log = open(folder / "nodes.log", "a")
         own_server = use_discovery_server(*server, self.env, self.log)
         self.tag = uuid.uuid4().hex[:8]
-        in_flight = min(campaign.in_flight, len(campaign.runs()))
-        pop = max(r.config.pop for r in campaign.runs())
+        runs = campaign.runs()
+        in_flight = min(campaign.in_flight, len(runs))
+        pop = max(r.config.pop for r in runs)
         slots = options.slots or (options.learners and default_slots(pop * in_flight, options.learners,
                                                                      options.workers))
         self.archive_args = [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{self.tag}"]
@@ -277,10 +284,7 @@ class Pool:
                     if self.tend(flight, announced):
                         del flights[flight.run_id]
                         flight.log.close()
-                        episodes = finished(self.folder / flight.planned.folder, flight.planned)
-                        if episodes is None:
-                            raise Failed(f"{flight.planned.folder} ended, but its files are not whole")
-                        progress.finish(flight, episodes)
+                        progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
                         tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
                 self.keep_archive()
                 if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
