@@ -194,15 +194,19 @@ def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_d
     folder = tmp_path / "c"
     process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
     first = folder / SMOKE.runs()[0].folder / "result.json"
+
+    def in_flight() -> list:
+        """The runs with a bag and no files yet."""
+        return [run.folder for run in SMOKE.runs()
+                if (folder / run.folder / "bag").exists() and not (folder / run.folder / "result.json").exists()]
     deadline = time.monotonic() + 600
-    while not first.exists() and process.poll() is None and time.monotonic() < deadline:
+    while not (first.exists() and in_flight()) and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.2)
     assert process.poll() is None, output(process)
     kept = first.stat().st_mtime_ns
     os.kill(process.pid, signal.SIGKILL)            # its nodes run in sessions of their own and end with it
     process.wait()
-    in_flight = [run.folder for run in SMOKE.runs()
-                 if (folder / run.folder / "bag").exists() and not (folder / run.folder / "result.json").exists()]
+    going = in_flight()
     while processes_on_domain(ros_domain) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert processes_on_domain(ros_domain) == {}
@@ -212,7 +216,8 @@ def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_d
     said = output(resumed)
     done = int(re.search(rf"campaign {folder}: 3 runs, (\d) finished, \d to run", said).group(1))
     assert 1 <= done < 3 and first.stat().st_mtime_ns == kept
-    assert in_flight                                # and each went on from its bag, in a second file of it
-    assert all((folder / run / "bag" / "bag_1.mcap").exists() for run in in_flight), said
+    assert going                                    # each went on from its bag, in a second file of it (or,
+    for run in going:                               # killed before its run was in its bag, started afresh)
+        assert (folder / run / "bag" / "bag_1.mcap").exists() or f"{folder / run / 'bag'} held no run" in said, said
     same_as_evolve(folder, references)
     assert (folder / "analysis" / "runs.csv").read_text().count("\n") == 4
