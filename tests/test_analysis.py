@@ -10,6 +10,7 @@ from scipy.stats import mannwhitneyu
 
 from vsr_evolution.analysis import RunSummary, _median_iqr, analyze
 from vsr_evolution.run import GenerationStats
+from vsr_evolution.stage_analysis import Learning, Relearned, best_so_far, bo_effectiveness, potential
 from vsr_learner.strategies import PAPER_NAMES, STRATEGIES as ALL_STRATEGIES
 from vsr_sim.body import active_rate, compactness
 
@@ -196,3 +197,29 @@ def test_every_strategy_has_a_paper_name():
 def test_empty_input(tmp_path):
     analyze([], tmp_path)
     assert read(tmp_path / "runs.csv") == [] and "No runs." in (tmp_path / "summary.md").read_text()
+
+
+def test_the_later_stages_tables_figures_and_sections(tmp_path):
+    """potential and bo_effectiveness on known numbers: the medians they report are those
+    of the records, and every figure is a PNG."""
+    relearned = [Relearned("simple", target, strategy, seed, q, q - 1.0)
+                 for target, base in (("simple", 10.0), ("carry", 2.0)) for strategy in ("parent", "best-many")
+                 for seed, q in enumerate((base, base + 1.0, base + 5.0))]
+    paths, text = potential(relearned, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "potential.csv")))
+    assert len(rows) == 12 and rows[0] == {"source": "simple", "target": "carry", "strategy": "best-many",
+                                           "seed": "0", "q_star": "2.0", "evolved_q_star": "1.0"}
+    assert "| Parent | 11.00 (3) [10.00] | 3.00 (3) |" in text        # on simple (own task first), on carry
+    assert matplotlib.image.imread(tmp_path / "potential.png").ndim == 3
+
+    q = {"No-BO": [1.0, 0.0, 2.0, 1.0], "IL": [0.0, 3.0, 1.0, 5.0], "SL": [4.0, 4.0, 6.0, 5.0]}
+    learning = [Learning("simple", method, seed, robot, np.array(values) + robot)
+                for method, values in q.items() for seed in (0, 1) for robot in range(2)]
+    assert best_so_far(learning[:1]).tolist() == [[1.0, 1.0, 2.0, 2.0]]
+    paths, text = bo_effectiveness(learning, 2, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "bo_effectiveness.csv")))
+    assert [(r["method"], r["iteration"], r["median"], r["bodies"]) for r in rows if r["iteration"] in "24"] == [
+        ("No-BO", "2", "1.5", "4"), ("No-BO", "4", "2.5", "4"), ("IL", "2", "3.5", "4"), ("IL", "4", "5.5", "4"),
+        ("SL", "2", "4.5", "4"), ("SL", "4", "6.5", "4")]
+    assert "| SL | 4 | 4.50 | 6.50 (4) |" in text
+    assert matplotlib.image.imread(tmp_path / "bo_effectiveness_simple.png").ndim == 3

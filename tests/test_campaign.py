@@ -1,12 +1,14 @@
 """Campaigns: the file and its checks, the runs it makes, and vsr-campaign on a real pool
 of nodes, uninterrupted and killed then resumed, against vsr-evolve's files."""
-import re
+import json
 import os
+import re
 import signal
 import subprocess
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rclpy
 import yaml
@@ -14,10 +16,11 @@ from ros_helpers import executable, key, output, start
 from test_launch import processes_on_domain
 
 from vsr_evolution import campaign_cli
-from vsr_evolution.campaign import FILE, PRESETS, difference, parse, preset, read
+from vsr_evolution.campaign import FILE, PRESETS, STAGES, difference, parse, preset, read
 from vsr_evolution.run import RunConfig
 from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics
+from vsr_sim.body import to_text
 
 SMOKE = preset("smoke")
 FILES = ("generations.csv", "result.json")
@@ -32,9 +35,44 @@ def campaign(**changes):
 def test_presets_parse_and_paper_is_the_papers_experiment():
     for name in PRESETS:
         preset(name)
-    paper = preset("paper")
-    assert len(paper.runs()) == 9 * 4 * 20
-    assert paper.runs()[0].config == RunConfig(task="simple", strategy="no-bo", seed=0)   # the paper's budget
+    paper = preset("paper").runs()
+    assert [sum(r.stage == stage for r in paper) for stage in STAGES] == [
+        9 * 4 * 20, 20 * 9 * (3 + 3 + 3 + 4), 20 * 4 * 2]      # Catch's bodies re-learn on Catch and 3 static tasks
+    assert paper[0].config == RunConfig(task="simple", strategy="no-bo", seed=0)   # the paper's budget
+    assert paper[720].config == RunConfig(task="simple", strategy="individual", seed=0, pop=1, gens=1, evals=500)
+
+
+def test_the_later_stages_learn_on_the_evolved_bodies():
+    c = campaign(stages=list(STAGES), potential={"evals": 6}, **{"bo-effectiveness": {"evals": 7, "bodies": "best"}})
+    runs = c.runs()
+    potential = [r for r in runs if r.stage == "potential"]
+    assert len(potential) == 2 * 2 * 3 * 2     # seeds x source tasks x (own + other static tasks) x strategies
+    assert [str(r.folder) for r in potential[:3]] == ["potential/steps-to-steps/no-bo/seed0",
+                                                      "potential/steps-to-steps/best-many/seed0",
+                                                      "potential/steps-to-simple/no-bo/seed0"]
+    assert {r.folder.parts[1] for r in potential} == {"steps-to-steps", "steps-to-simple", "steps-to-carry",
+                                                      "carry-to-carry", "carry-to-simple", "carry-to-steps"}
+    assert potential[1].sources == ((Path("evolution/steps/best-many/seed0"),),)
+    assert potential[1].config == RunConfig(task="steps", strategy="individual", seed=0, pop=1, gens=1, evals=6,
+                                            n0=2)
+    bo = [r for r in runs if r.stage == "bo-effectiveness"]
+    assert [str(r.folder) for r in bo[:2]] == ["bo-effectiveness/steps/no-bo/seed0",
+                                               "bo-effectiveness/steps/il-sl/seed0"]
+    assert [(r.config.strategy, r.config.pop, r.config.gens, r.config.evals, r.config.teacher_samples)
+            for r in bo[:2]] == [("no-bo", 2, 1, 7, 0), ("parent", 2, 2, 7, 5)]
+    assert bo[0].sources == tuple(tuple(Path(f"evolution/steps/{k}/seed{s}") for s in (0, 1))
+                                  for k in ("no-bo", "best-many"))
+    bodies = {"evolution/steps/no-bo/seed0": (3.0, "33333/00000/00000/00000/00000"),
+              "evolution/steps/no-bo/seed1": (3.5, "00000/33333/00000/00000/00000"),
+              "evolution/steps/best-many/seed0": (9.0, "00000/00000/44444/00000/00000"),
+              "evolution/steps/best-many/seed1": (9.0, "00000/00000/00000/44444/00000")}
+    resolved = bo[1].resolved(lambda folder: bodies[str(folder)])
+    assert resolved.config.bodies == "00000/33333/00000/00000/00000 00000/00000/44444/00000/00000"   # first of equals
+    assert resolved.folder == bo[1].folder and resolved.jobs == 4
+    given = campaign(stages=list(STAGES), potential={"evals": 6},
+                     **{"bo-effectiveness": {"evals": 7, "bodies": ["33333,00000,00000,00000,00000"]}})
+    fixed = [r for r in given.runs() if r.stage == "bo-effectiveness"][0]
+    assert (fixed.sources, fixed.config.bodies, fixed.config.pop) == ((), "33333/00000/00000/00000/00000", 1)
 
 
 def test_runs_seed_first_with_their_folders():
@@ -62,8 +100,19 @@ def test_runs_seed_first_with_their_folders():
     ({"seeds": [1, 1]}, "seeds must be"),
     ({"seeds": [True]}, "seeds must be"),
     ({"in_flight": 0}, "in_flight must be a positive integer"),
-    ({"stages": ["evolution", "potential"]}, "stage 'potential' is not built yet"),
     ({"stages": ["bo"]}, "unknown stage 'bo' in stages"),
+    ({"stages": ["evolution", "potential"]}, "stage potential needs the key potential: a mapping of evals"),
+    ({"stages": ["potential", "evolution"], "potential": {"evals": 9}}, "stages run in the order evolution, potential"),
+    ({"stages": ["potential"], "potential": {"evals": 9}}, "add evolution to stages"),
+    ({"potential": {"evals": 9}}, "key 'potential' gives the settings of a stage not in stages"),
+    ({"stages": ["evolution", "potential"], "potential": {"evals": 1}}, "potential: evals must be an integer >= n0"),
+    ({"stages": ["evolution", "potential"], "potential": {"evals": 9, "n0": 2}}, "a mapping of evals; got"),
+    ({"stages": ["bo-effectiveness"], "bo-effectiveness": {"evals": 9, "bodies": "best"}}, "add it to stages"),
+    ({"stages": ["evolution", "bo-effectiveness"], "bo-effectiveness": {"evals": 4, "bodies": "best"}},
+     "evals = 4 is less than the budget's 5"),
+    ({"stages": ["bo-effectiveness"], "bo-effectiveness": {"evals": 9, "bodies": ["00000/00000/00000/00000/00000"]}},
+     "bo-effectiveness: body is empty"),
+    ({"stages": ["bo-effectiveness"], "bo-effectiveness": {"evals": 9, "bodies": "all"}}, "bodies must be 'best' or"),
 ])
 def test_a_bad_campaign_is_named(changes, said):
     with pytest.raises(ValueError, match="^test.yaml: ") as raised:
@@ -138,86 +187,101 @@ def test_a_campaign_file_reads_numbers_as_ros_does(tmp_path):
 def smoke_args(run) -> list[str]:
     c = run.config
     return ["--task", c.task, "--strategy", c.strategy, "--pop", str(c.pop), "--gens", str(c.gens),
-            "--evals", str(c.evals), "--n0", str(c.n0), "--seed", str(c.seed)]
+            "--evals", str(c.evals), "--n0", str(c.n0), "--seed", str(c.seed), "--bodies", c.bodies,
+            "--teacher-samples", str(c.teacher_samples)]
 
 
 @pytest.fixture(scope="module")
 def references(tmp_path_factory) -> dict:
-    """vsr-evolve's folder for each run of the smoke campaign, evolved side by side."""
-    folders = {run.folder: tmp_path_factory.mktemp("evolved") for run in SMOKE.runs()}
-    evolving = [subprocess.Popen([executable("vsr-evolve"), *smoke_args(run), "--out", str(folders[run.folder])],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for run in SMOKE.runs()]
-    assert [process.wait(timeout=600) for process in evolving] == [0] * len(evolving)
+    """vsr-evolve's folder for each run of the smoke campaign, evolved side by side: the
+    evolution stage's first, then the later stages' on the bodies they give."""
+    folders = {}
+
+    def evolve(runs):
+        evolving = [subprocess.Popen([executable("vsr-evolve"), *smoke_args(run), "--out", str(folders[run.folder])],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for run in runs]
+        assert [process.wait(timeout=600) for process in evolving] == [0] * len(evolving)
+    for stage in STAGES[:2]:
+        runs = [run for run in SMOKE.runs() if (run.stage == "evolution") == (stage == "evolution")]
+        runs = [run.resolved(lambda source: best_of(folders[source])) for run in runs]
+        folders |= {run.folder: tmp_path_factory.mktemp("evolved") for run in runs}
+        evolve(runs)
     return folders
 
 
+def best_of(folder: Path) -> tuple[float, str]:
+    result = json.loads((folder / "result.json").read_text())
+    return result["q_star"], to_text(np.array(result["body"]))
+
+
 def same_as_evolve(folder: Path, references: dict) -> None:
+    assert len(references) == len(SMOKE.runs())
     for run, reference in references.items():
         assert [(folder / run / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES], run
 
 
 @pytest.mark.slow
-def test_the_smoke_campaign_gives_vsr_evolves_files_its_analysis_and_its_progress(tmp_path, references, ros_context,
-                                                                                 executor):
-    """Three runs, two at once, on one pool of 1 learner and 2 workers; a watcher hears
-    the campaign's progress on /vsr/campaign, signed."""
+def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analysis_and_progress(
+        tmp_path, references, ros_context, executor, ros_domain):
+    """All three stages, two runs at once, on one pool of 1 learner and 2 workers. SIGKILL
+    once the evolution stage is done and a later stage's run is in flight; --resume keeps
+    the finished runs as they are and ends with vsr-evolve's files, and the analysis of
+    every stage. A watcher hears the campaign's progress on /vsr/campaign, signed."""
     node = rclpy.create_node("watcher", context=ros_context)
     heard = []
     node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
-    folder = tmp_path / "c"
-    process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
-    deadline = time.monotonic() + 600
     executor.add_node(node)
-    while process.poll() is None and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.1)
-    assert process.wait(timeout=60) == 0, output(process) + (folder / "nodes.log").read_text()
-    for _ in range(20):                             # the last status, if it is still on its way
-        executor.spin_once(timeout_sec=0.05)
-    same_as_evolve(folder, references)
-    assert yaml.safe_load((folder / FILE).read_text()) == SMOKE.as_dict()
-    rows = (folder / "analysis" / "runs.csv").read_text().splitlines()
-    assert len(rows) == 4 and "evolution/steps/best-one/seed1" in rows[1]
-    assert (folder / "analysis" / "qstar_steps.png").read_bytes()[:4] == b"\x89PNG"
-    assert "runs 3/3 (0 in flight), jobs 12/12, episodes 36" in output(process)
-    assert heard and all(key().verify(msg) for msg in heard)
-    last = heard[-1]
-    assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
-        (3, 0, 3, 12, 12, 36)
-    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
-    assert max(msg.runs_in_flight for msg in heard) == 2
-
-
-@pytest.mark.slow
-def test_a_killed_campaign_resumes_to_the_same_files(tmp_path, references, ros_domain):
-    """SIGKILL once the first run is finished and the others are in flight; --resume
-    keeps the finished run as it is and ends with vsr-evolve's files."""
     folder = tmp_path / "c"
     process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
-    first = folder / SMOKE.runs()[0].folder / "result.json"
+    runs = SMOKE.runs()
+    evolved = [folder / run.folder / "result.json" for run in runs if run.stage == "evolution"]
 
     def in_flight() -> list:
-        """The runs with a bag and no files yet."""
-        return [run.folder for run in SMOKE.runs()
-                if (folder / run.folder / "bag").exists() and not (folder / run.folder / "result.json").exists()]
+        """The later stages' runs with a bag and no files yet."""
+        return [run.folder for run in runs if run.stage != "evolution" and (folder / run.folder / "bag").exists()
+                and not (folder / run.folder / "result.json").exists()]
     deadline = time.monotonic() + 600
-    while not (first.exists() and in_flight()) and process.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.2)
+    while not (all(map(Path.exists, evolved)) and in_flight()) and process.poll() is None \
+            and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
     assert process.poll() is None, output(process)
-    kept = first.stat().st_mtime_ns
+    kept = [path.stat().st_mtime_ns for path in evolved]
     os.kill(process.pid, signal.SIGKILL)            # its nodes run in sessions of their own and end with it
     process.wait()
     going = in_flight()
     while processes_on_domain(ros_domain) and time.monotonic() < deadline:
-        time.sleep(0.2)
+        executor.spin_once(timeout_sec=0.1)
     assert processes_on_domain(ros_domain) == {}
-    assert not (folder / SMOKE.runs()[-1].folder / "result.json").exists()
+    assert max(msg.runs_in_flight for msg in heard) == 2
     resumed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"])
-    assert resumed.wait(timeout=600) == 0, output(resumed) + (folder / "nodes.log").read_text()
+    while resumed.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    assert resumed.wait(timeout=60) == 0, output(resumed) + (folder / "nodes.log").read_text()
+    for _ in range(20):                             # the last status, if it is still on its way
+        executor.spin_once(timeout_sec=0.05)
     said = output(resumed)
-    done = int(re.search(rf"campaign {folder}: 3 runs, (\d) finished, \d to run", said).group(1))
-    assert 1 <= done < 3 and first.stat().st_mtime_ns == kept
+    done = int(re.search(rf"campaign {folder}: 10 runs, (\d+) finished, \d+ to run", said).group(1))
+    assert 2 <= done < 10 and [path.stat().st_mtime_ns for path in evolved] == kept
     assert going                                    # each went on from its bag, in a second file of it (or,
     for run in going:                               # killed before its run was in its bag, started afresh)
         assert (folder / run / "bag" / "bag_1.mcap").exists() or f"{folder / run / 'bag'} held no run" in said, said
     same_as_evolve(folder, references)
-    assert (folder / "analysis" / "runs.csv").read_text().count("\n") == 4
+    assert yaml.safe_load((folder / FILE).read_text()) == SMOKE.as_dict()
+
+    analysis = folder / "analysis"
+    rows = (analysis / "runs.csv").read_text().splitlines()
+    assert len(rows) == 3 and "evolution/steps/best-one/seed1" in rows[1]
+    potential = (analysis / "potential.csv").read_text().splitlines()
+    assert len(potential) == 7 and potential[1].startswith("steps,carry,best-one,1,")
+    curves = (analysis / "bo_effectiveness.csv").read_text().splitlines()
+    assert len(curves) == 1 + 3 * 4 and {row.split(",")[1] for row in curves[1:]} == {"No-BO", "IL", "SL"}
+    for png in ("qstar_steps.png", "potential.png", "bo_effectiveness_steps.png"):
+        assert (analysis / png).read_bytes()[:4] == b"\x89PNG"
+    summary = (analysis / "summary.md").read_text()
+    assert "## Potential and transfer" in summary and "## BO effectiveness" in summary
+    assert "runs 10/10 (0 in flight), jobs 20/20, episodes 66" in said
+    assert heard and all(key().verify(msg) for msg in heard)
+    last = heard[-1]
+    assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
+        (10, 0, 10, 20, 20, 66)
+    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0

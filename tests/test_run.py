@@ -88,7 +88,47 @@ def test_missing_results_are_an_error():
         evolve(RunConfig(pop=3, gens=1, evals=4, n0=2), lambda jobs: FakeLearning()(jobs)[1:])
 
 
+BODIES = "00000/33333/30003/30003/40004 00000/00000/33333/33333/33333"
+
+
+def test_fixed_bodies_learn_by_il_then_each_from_its_own_first_samples():
+    """bo-effectiveness' IL and SL: generation 0 of the SL run is the IL run; in
+    generation 1 each body takes the best n0 of its first teacher_samples samples."""
+    il = RunConfig(task="simple", strategy="individual", pop=2, gens=1, evals=6, n0=2, seed=4, bodies=BODIES)
+    sl = RunConfig(task="simple", strategy="parent", pop=2, gens=2, evals=6, n0=2, seed=4, bodies=BODIES,
+                   teacher_samples=3)
+    il_learning, sl_learning = FakeLearning(), FakeLearning()
+    evolve(il, il_learning)
+    run = evolve(sl, sl_learning)
+    first, second = sl_learning.generations
+    assert [vbody.to_text(j.body) for j in first] == [vbody.to_text(j.body) for j in second] == BODIES.split()
+    assert [vbody.to_text(run.best_body)] == [b for b in BODIES.split() if b == vbody.to_text(run.best_body)]
+    for alone, taught in zip(il_learning.generations[0], first):
+        assert (taught.strategy, taught.generation, taught.robot, taught.settings) == \
+            ("individual", alone.generation, alone.robot, alone.settings)
+        assert np.array_equal(alone.initial[0], taught.initial[0]) and taught.initial[0].shape == (301,)
+    results = sorted(sl_learning(first), key=lambda r: r.robot)
+    for job, result in zip(second, results):
+        assert (job.strategy, job.parent, job.teachers, job.teacher_samples) == ("parent", job.robot, (job.robot,), 3)
+        assert np.array_equal(np.array(job.initial), result.X[np.argsort(-result.q[:3], kind="stable")[:2]])
+    assert not all(np.array_equal(np.array(job.initial), result.X[np.argsort(-result.q, kind="stable")[:2]])
+                   for job, result in zip(second, results))       # the later samples were not offered
+    assert [g.episodes for g in run.generations] == [12, 24]
+
+
+def test_fixed_bodies_without_bo_are_random_samples():
+    learning = FakeLearning()
+    evolve(RunConfig(strategy="no-bo", pop=2, gens=1, evals=4, n0=2, bodies=BODIES), learning)
+    (jobs,) = learning.generations
+    assert [(j.use_bo, j.initial, vbody.to_text(j.body)) for j in jobs] == [(False, (), b) for b in BODIES.split()]
+
+
 @pytest.mark.parametrize("kwargs,message", [
+    ({"bodies": BODIES, "pop": 3}, "pop must be the number of fixed bodies, 2; got 3"),
+    ({"bodies": BODIES, "pop": 2, "gens": 1}, "fixed bodies with best-many need gens >= 2"),
+    ({"bodies": BODIES, "pop": 2, "strategy": "individual", "gens": 2}, "learn once: gens must be 1, got 2"),
+    ({"bodies": "00000/33333", "pop": 1, "gens": 1, "strategy": "no-bo"}, "must be 5 rows of 5 digits"),
+    ({"teacher_samples": 1, "n0": 2, "evals": 4}, r"teacher_samples must be 0 \(all\) or in n0..evals = 2..4"),
     ({"task": "swim"}, "unknown task"),
     ({"strategy": "best"}, "unknown strategy"),
     ({"n0": 9, "evals": 8}, "n_0 <= n_final"),

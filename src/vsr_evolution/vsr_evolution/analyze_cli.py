@@ -8,15 +8,20 @@ per task) and summary.md into --out. A run that did not finish counts with the
 generations it completed (and says so). Given a campaign's folder (vsr-campaign), it
 analyses the campaign's runs, each named by its folder, into DIR/analysis; a run whose
 bag is unreadable (killed: vsr-bag recover mends it) or has no complete generation yet
-is left out, and said so.
+is left out, and said so. The later stages' finished runs add potential.csv and .png
+(each best body re-learned on each task) and bo_effectiveness.csv and _<task>.png (best q
+so far against learning iteration for No-BO, IL and SL), and their sections of summary.md.
 """
 import argparse
+import math
 import sys
 from pathlib import Path
 
+from vsr_evolution import stage_analysis
 from vsr_evolution.analysis import RunSummary, analyze
-from vsr_evolution.campaign import FILE, read
-from vsr_evolution.runlog import RunLog, read_runs
+from vsr_evolution.campaign import FILE, PlannedRun, read
+from vsr_evolution.runlog import RunLog, read_run, read_runs
+from vsr_evolution.stage_analysis import Learning, Relearned
 
 
 def summary(name: str, log: RunLog) -> RunSummary:
@@ -28,10 +33,47 @@ def summary(name: str, log: RunLog) -> RunSummary:
                       log.bodies[generation][robot], [log.stats[g] for g in range(last + 1)])
 
 
-def campaign_bags(folder: Path) -> list[tuple[Path, str]]:
-    """The bags of a campaign's runs that exist, each named by its run's folder."""
-    bags = [(folder / planned.folder / "bag", str(planned.folder)) for planned in read(folder / FILE).runs()]
+def campaign_bags(folder: Path, stage: str = "evolution") -> list[tuple[Path, str]]:
+    """The bags of a campaign's runs of `stage` that exist, each named by its run's folder."""
+    bags = [(folder / planned.folder / "bag", str(planned.folder)) for planned in read(folder / FILE).runs()
+            if planned.stage == stage]
     return [(bag, name) for bag, name in bags if bag.exists()]
+
+
+def finished_runs(folder: Path, stage: str, results: str) -> list[tuple[PlannedRun, RunLog]]:
+    """The finished runs of a later stage of a campaign, with their bags' logs; the others
+    are said and left out."""
+    runs = []
+    for planned in read(folder / FILE).runs():
+        bag = folder / planned.folder / "bag"
+        if planned.stage != stage or not bag.exists():
+            continue
+        try:
+            log = read_run(bag, results=results)
+            if not log.finished:
+                raise ValueError(f"unfinished, {log.last_complete() + 1} of {log.config.gens} generations")
+        except Exception as error:
+            print(f"{planned.folder}: left out ({error})", file=sys.stderr)
+            continue
+        runs.append((planned, log))
+    return runs
+
+
+def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Path], str]:
+    """The tables, figures and summary sections of a campaign's later stages; `evolved`
+    gives the q* of each evolution run by its folder."""
+    relearned = [Relearned(planned.task_label.split("-to-")[0], log.config.task, planned.approach,
+                           log.config.seed, log.stats[0].best_q, evolved.get(str(planned.sources[0][0]), math.nan))
+                 for planned, log in finished_runs(folder, "potential", "none")]
+    learning = [Learning(log.config.task, method, log.config.seed, robot, log.results[generation, robot].q)
+                for planned, log in finished_runs(folder, "bo-effectiveness", "all")
+                for generation, method in enumerate(("No-BO",) if log.config.strategy == "no-bo" else ("IL", "SL"))
+                for robot in range(log.config.pop)]
+    paths, text = stage_analysis.potential(relearned, out) if relearned else ([], "")
+    if learning:
+        more, section = stage_analysis.bo_effectiveness(learning, read(folder / FILE).budget["evals"], out)
+        paths, text = paths + more, text + "\n" + section
+    return paths, text
 
 
 def main(argv=None) -> int:
@@ -44,8 +86,9 @@ def main(argv=None) -> int:
     options = parser.parse_args(argv)
     runs, seen = [], set()
     try:
-        if len(options.bags) == 1 and (options.bags[0] / FILE).exists():
-            bags = campaign_bags(options.bags[0])
+        folder = options.bags[0] if len(options.bags) == 1 and (options.bags[0] / FILE).exists() else None
+        if folder:
+            bags = campaign_bags(folder)
             options.out = options.out or options.bags[0] / "analysis"
         elif options.out is None:
             parser.error("--out is required unless the one folder given is a campaign's")
@@ -73,6 +116,12 @@ def main(argv=None) -> int:
                     print(f"{label}: unfinished, {log.last_complete() + 1} of {log.config.gens} generations",
                           file=sys.stderr)
         written = analyze(runs, options.out)
+        if folder:
+            more, text = stages(folder, {r.name: r.q_star for r in runs}, options.out)
+            if text:
+                with open(options.out / "summary.md", "a") as summary_file:
+                    summary_file.write("\n" + text)
+            written += more
     except ValueError as error:
         print(f"vsr-analyze: {error}", file=sys.stderr)
         return 1

@@ -8,11 +8,19 @@ the folder of each. vsr-campaign (campaign_cli) runs them on one pool of nodes.
     strategies: [no-bo, best-many]    # any of the 9 approaches
     seeds: 5                          # seeds 0..4, or a list of seeds
     budget: {pop: 20, gens: 10, evals: 20, n0: 4}   # any RunConfig field but task, strategy, seed
-    stages: [evolution]
+    stages: [evolution, potential, bo-effectiveness]
+    potential: {evals: 500}           # with the stage: its BO budget
+    bo-effectiveness: {evals: 500, bodies: best}    # or a list of bodies ('00000/33333/...')
     in_flight: 3                      # runs at once on the pool
 
-Runs are ordered seed first, then task, then strategy, so a stopped campaign has the
-whole comparison of its first seeds.
+Runs are ordered by stage, then seed, task and strategy, so a stopped campaign has the
+whole comparison of its first seeds. The later stages learn on fixed bodies (RunConfig's
+`bodies`), taken from the evolution stage when it is done (SPEC.md, experiments 3, 4):
+- potential: each evolution run's best body re-learns its brain by IL from a random
+  start, on its own task and on every other static task, with the stage's budget;
+- bo-effectiveness: each strategy's best body of a task (over the seeds), or the bodies
+  given, learns by No-BO, and by IL (generation 0) then SL (generation 1, each body
+  taking the best n0 of the first `evals` samples of its own IL: the budget's evals).
 """
 import dataclasses
 from dataclasses import dataclass
@@ -24,15 +32,18 @@ import yaml
 from vsr_evolution.run import RunConfig
 from vsr_evolution.settings import DEFAULTS, ros_yaml, typed
 from vsr_learner.strategies import STRATEGIES
-from vsr_sim.tasks import TASKS
+from vsr_sim.body import parse as parse_body, to_text
+from vsr_sim.tasks import STATIC, TASKS
 
 FILE = "campaign.yaml"        # the resolved settings, in the campaign's folder
 PRESETS = ("paper", "small", "smoke")
 STAGES = ("evolution", "potential", "bo-effectiveness")
-BUILT = ("evolution",)        # the stages vsr-campaign runs so far
+LATER = STAGES[1:]            # on the evolution stage's bodies: each has a key of its settings
 KEYS = ("tasks", "strategies", "seeds", "budget", "stages", "in_flight")
-PER_RUN = ("task", "strategy", "seed")          # RunConfig fields a campaign sets per run
+PER_RUN = ("task", "strategy", "seed", "bodies", "teacher_samples")     # RunConfig fields a campaign sets
 BUDGET = tuple(f.name for f in dataclasses.fields(RunConfig) if f.name not in PER_RUN)
+BEST = "best"                 # bo-effectiveness' bodies: each strategy's best of the evolution stage
+BO_APPROACHES = ("no-bo", "il-sl")      # the folders of bo-effectiveness: No-BO; IL, then SL from it
 
 
 @dataclass(frozen=True)
@@ -43,31 +54,82 @@ class Campaign:
     budget: dict
     stages: tuple[str, ...]
     in_flight: int
+    later: dict = dataclasses.field(default_factory=dict)   # a later stage -> its settings
 
     def runs(self) -> list["PlannedRun"]:
-        """Every run of the campaign, in the order they start."""
-        return [PlannedRun(stage, RunConfig(task=task, strategy=strategy, seed=seed, **self.budget))
-                for stage in self.stages for seed in self.seeds for task in self.tasks for strategy in self.strategies]
+        """Every run of the campaign, in the order they start; a later stage's runs have
+        no bodies yet (`sources` says whose best bodies they take: PlannedRun.resolved)."""
+        runs = []
+        if "evolution" in self.stages:
+            runs += [PlannedRun("evolution", self._config(task, strategy, seed))
+                     for seed in self.seeds for task in self.tasks for strategy in self.strategies]
+        if "potential" in self.stages:
+            runs += [PlannedRun("potential", self._config(target, "individual", seed, 1, 1, self.later["potential"]),
+                                f"{source}-to-{target}", strategy, ((self._evolved(source, strategy, seed),),))
+                     for seed in self.seeds for source in self.tasks for target in targets(source)
+                     for strategy in self.strategies]
+        if "bo-effectiveness" in self.stages:
+            settings = self.later["bo-effectiveness"]
+            for seed in self.seeds:
+                for task in self.tasks:
+                    given = settings["bodies"] if settings["bodies"] != BEST else ()
+                    sources = () if given else tuple(tuple(self._evolved(task, strategy, s) for s in self.seeds)
+                                                     for strategy in self.strategies)
+                    pop = len(given or sources)
+                    for approach, strategy, gens, teacher_samples in zip(BO_APPROACHES, ("no-bo", "parent"), (1, 2),
+                                                                         (0, self.budget["evals"])):
+                        config = self._config(task, strategy, seed, pop, gens, settings, " ".join(given),
+                                              teacher_samples)
+                        runs.append(PlannedRun("bo-effectiveness", config, task, approach, sources))
+        return runs
+
+    def _config(self, task, strategy, seed, pop=None, gens=None, stage=None, bodies="", teacher_samples=0):
+        budget = self.budget | ({"pop": pop, "gens": gens, "evals": stage["evals"]} if stage else {})
+        return RunConfig(task=task, strategy=strategy, seed=seed, bodies=bodies, teacher_samples=teacher_samples,
+                         **budget)
+
+    @staticmethod
+    def _evolved(task, strategy, seed) -> Path:
+        """The folder of an evolution run (PlannedRun.folder)."""
+        return Path("evolution", task, strategy, f"seed{seed}")
 
     def as_dict(self) -> dict:
         """The settings as the campaign's folder keeps them (every default written out)."""
         return {"tasks": list(self.tasks), "strategies": list(self.strategies), "seeds": list(self.seeds),
-                "budget": dict(self.budget), "stages": list(self.stages), "in_flight": self.in_flight}
+                "budget": dict(self.budget), "stages": list(self.stages), "in_flight": self.in_flight} \
+            | {stage: dict(self.later[stage]) for stage in LATER if stage in self.later}
+
+
+def targets(source: str) -> list[str]:
+    """The tasks a body evolved on `source` re-learns on: its own, then the other static ones."""
+    return [source] + [task for task in STATIC if task != source]
 
 
 @dataclass(frozen=True)
 class PlannedRun:
     stage: str
     config: RunConfig
+    task_label: str = ""             # the folder's task (potential: source-to-target); default config.task
+    approach: str = ""               # the folder's strategy (later stages); default config.strategy
+    sources: tuple = ()              # per fixed body: the evolution runs (folders) whose best it is
 
     @property
     def folder(self) -> Path:
         """Its folder in the campaign's: <stage>/<task>/<strategy>/seed<k>."""
-        return Path(self.stage, self.config.task, self.config.strategy, f"seed{self.config.seed}")
+        return Path(self.stage, self.task_label or self.config.task, self.approach or self.config.strategy,
+                    f"seed{self.config.seed}")
 
     @property
     def jobs(self) -> int:
         return self.config.pop * self.config.gens
+
+    def resolved(self, best) -> "PlannedRun":
+        """The run with its bodies: `best(folder)` gives (q*, body text) of a finished
+        evolution run; each fixed body is the best of its sources (the first of equals)."""
+        if not self.sources:
+            return self
+        bodies = [max((best(folder) for folder in group), key=lambda found: found[0])[1] for group in self.sources]
+        return dataclasses.replace(self, config=dataclasses.replace(self.config, bodies=" ".join(bodies)))
 
 
 def parse(values, source: str) -> Campaign:
@@ -76,9 +138,9 @@ def parse(values, source: str) -> Campaign:
         return ValueError(f"{source}: {text}")
     if not isinstance(values, dict):
         raise bad(f"a campaign is a mapping of {', '.join(KEYS)}; got {type(values).__name__}")
-    unknown = sorted(set(values) - set(KEYS), key=str)
+    unknown = sorted(set(values) - set(KEYS) - set(LATER), key=str)
     if unknown:
-        raise bad(f"unknown key {unknown[0]!r}; a campaign's keys are {', '.join(KEYS)}")
+        raise bad(f"unknown key {unknown[0]!r}; a campaign's keys are {', '.join(KEYS + LATER)}")
     missing = [key for key in KEYS if key not in values]
     if missing:
         raise bad(f"missing key {missing[0]!r}")
@@ -95,9 +157,8 @@ def parse(values, source: str) -> Campaign:
         return tuple(given)
     tasks, strategies = names("tasks", TASKS, "task"), names("strategies", STRATEGIES, "strategy")
     stages = names("stages", STAGES, "stage")
-    for stage in stages:
-        if stage not in BUILT:
-            raise bad(f"stage {stage!r} is not built yet; the stages vsr-campaign runs: {', '.join(BUILT)}")
+    if stages != tuple(stage for stage in STAGES if stage in stages):
+        raise bad(f"stages run in the order {', '.join(STAGES)}; got {', '.join(stages)}")
     seeds = values["seeds"]
     if _count(seeds):
         seeds = list(range(seeds))
@@ -124,7 +185,46 @@ def parse(values, source: str) -> Campaign:
         raise bad(f"budget: {error}") from None
     if not _count(values["in_flight"]):
         raise bad(f"in_flight must be a positive integer (runs at once); got {values['in_flight']!r}")
-    return Campaign(tasks, strategies, tuple(seeds), budget, stages, values["in_flight"])
+    later = {stage: _stage(stage, values, stages, budget, bad) for stage in LATER if stage in stages}
+    for stage in LATER:
+        if stage in values and stage not in stages:
+            raise bad(f"key {stage!r} gives the settings of a stage not in stages")
+    campaign = Campaign(tasks, strategies, tuple(seeds), budget, stages, values["in_flight"], later)
+    try:
+        campaign.runs()
+    except ValueError as error:
+        raise bad(str(error)) from None
+    return campaign
+
+
+def _stage(stage: str, values: dict, stages: tuple, budget: dict, bad) -> dict:
+    """The checked settings of a later stage: {evals} (bo-effectiveness: and bodies)."""
+    keys = ("evals", "bodies") if stage == "bo-effectiveness" else ("evals",)
+    settings = values.get(stage)
+    if not isinstance(settings, dict) or set(settings) != set(keys):
+        raise bad(f"stage {stage} needs the key {stage}: a mapping of {', '.join(keys)}; got {settings!r}")
+    if not _count(settings["evals"]) or settings["evals"] < budget["n0"]:
+        raise bad(f"{stage}: evals must be an integer >= n0 = {budget['n0']}; got {settings['evals']!r}")
+    if stage == "bo-effectiveness":
+        if settings["evals"] < budget["evals"]:
+            raise bad(f"{stage}: evals = {settings['evals']} is less than the budget's {budget['evals']}, the "
+                      f"samples of IL that SL takes its own from")
+        bodies = settings["bodies"]
+        if bodies == BEST:
+            if "evolution" not in stages:
+                raise bad(f"{stage}: bodies: {BEST} takes the evolution stage's best bodies; add it to stages "
+                          f"or give the bodies")
+        elif not isinstance(bodies, list) or not bodies or not all(isinstance(b, str) for b in bodies):
+            raise bad(f"{stage}: bodies must be {BEST!r} or a list of bodies like '00000/33333/30003/30003/40004'; "
+                      f"got {bodies!r}")
+        else:
+            try:
+                settings = settings | {"bodies": [to_text(parse_body(b)) for b in bodies]}
+            except ValueError as error:
+                raise bad(f"{stage}: {error}") from None
+    if stage == "potential" and "evolution" not in stages:
+        raise bad(f"{stage} re-learns the evolution stage's best bodies: add evolution to stages")
+    return dict(settings)
 
 
 def _seed(value) -> bool:

@@ -5,6 +5,8 @@ its manager and recorder) are in flight at once, so that the pool keeps busy whi
 run waits at its generation barrier. Each run's files (generations.csv, result.json,
 run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/; its
 generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
+A later stage's run starts once the evolution runs whose best bodies it learns on are
+finished (vsr_evolution.campaign says which).
 DIR/campaign.yaml holds the resolved settings, DIR/analysis/ the figures and tests of
 vsr-analyze at the end.
 One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, and the
@@ -16,6 +18,7 @@ campaign. More learners and workers can join from other hosts with the key
 vsr-launch's does.
 """
 import argparse
+import json
 import os
 import shutil
 import subprocess
@@ -26,6 +29,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from tqdm import tqdm
@@ -44,6 +48,7 @@ from vsr_msgs_py.convert import seconds
 from vsr_msgs_py.signing import ENV, key_of
 from vsr_msgs_py.spin import PARENT
 from vsr_msgs_py.trust import Trust
+from vsr_sim.body import to_text
 
 STATUS_PERIOD = 1.0          # seconds between progress updates (bar and topic)
 LINE_PERIOD = 30.0           # seconds between progress lines when the output is not a terminal
@@ -76,9 +81,11 @@ class Progress:
     session_jobs: int = 0                # jobs and episodes learned this session by runs finished in it
     session_episodes: int = 0
     flights: dict = field(default_factory=dict)      # run id -> Flight
+    done: set = field(default_factory=set)           # the folders of the finished runs
 
     def count(self, planned: PlannedRun, episodes: int) -> None:
         """Count a finished run."""
+        self.done.add(planned.folder)
         self.runs_done += 1
         self.jobs_finished += planned.jobs
         self.episodes_finished += episodes
@@ -137,6 +144,19 @@ def finished(out: Path, planned: PlannedRun) -> int | None:
     return episodes if log.finished and (out / "result.json").exists() else None
 
 
+def ready(planned: PlannedRun, done: set) -> bool:
+    """True when the runs whose best bodies a run takes are finished (or it takes none)."""
+    return all(source in done for group in planned.sources for source in group)
+
+
+def best_in(folder: Path):
+    """The `best` of PlannedRun.resolved: (q*, body text) of a finished run of the campaign."""
+    def best(run: Path) -> tuple[float, str]:
+        result = json.loads((folder / run / "result.json").read_text())
+        return result["q_star"], to_text(np.array(result["body"]))
+    return best
+
+
 def episodes_of(out: Path) -> int:
     """The episodes of a run whose files are written (the last row of its generations.csv)."""
     return int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
@@ -175,7 +195,11 @@ def main(argv=None) -> int:
     progress, pending = Progress(), deque()
     for planned in runs:
         try:
-            episodes = finished(folder / planned.folder, planned)
+            if ready(planned, progress.done):
+                planned = planned.resolved(best_in(folder))
+                episodes = finished(folder / planned.folder, planned)
+            else:
+                episodes = None           # its bodies are not evolved yet
         except ValueError as error:
             print(f"vsr-campaign: {error}; nothing was started", file=sys.stderr)
             return 1
@@ -277,9 +301,11 @@ class Pool:
         try:
             while pending or flights:
                 rclpy.spin_once(node, timeout_sec=0.1)
-                while pending and len(flights) < self.campaign.in_flight:
-                    flight = self.launch(pending.popleft())
+                while pending and len(flights) < self.campaign.in_flight and ready(pending[0], progress.done):
+                    flight = self.launch(pending.popleft().resolved(best_in(self.folder)))
                     flights[flight.run_id] = flight
+                if pending and not flights:
+                    raise Failed(f"{pending[0].folder} waits for runs that are not finished: {pending[0].sources}")
                 for flight in list(flights.values()):
                     if self.tend(flight, announced):
                         del flights[flight.run_id]

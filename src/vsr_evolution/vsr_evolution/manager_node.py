@@ -6,7 +6,7 @@ evals, n0, seed, ...) plus `out`, the folder of generations.csv, result.json and
 run.log (the same files as vsr-evolve's), `run_id` (default: a new random UUID), and
 `resume`: the bag of a run that was stopped, whose settings, run id and learned robots
 it takes and goes on from (the files at the end are those of an uninterrupted run).
-The run and its settings go out on /vsr/run, each generation's bodies on
+The run and its settings go out on /vsr/run and /vsr/run_extras, each generation's bodies on
 /vsr/generation, each accepted result on /vsr/results (the archive stores them), each
 finished generation's figures on /vsr/generation_stats, the progress on /vsr/status;
 all carry the run id, so runs that share a ROS domain do not mix. A job goes to a
@@ -44,11 +44,11 @@ from vsr_evolution.settings import config_of, settings
 from vsr_learner.job import LearningResult, episode_task
 from vsr_learner.learner_node import Workers
 from vsr_msgs.action import Learn
-from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunStatus
+from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunExtras, RunStatus
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import (body_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg, stats_to_msg,
-                                 task_to_msg)
+from vsr_msgs_py.convert import (body_to_msg, extras_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg,
+                                 stats_to_msg, task_to_msg)
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
@@ -90,6 +90,8 @@ class Manager(Node):
         self.trust = Trust(self, options.key)
         self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(
             self.trust.sign(run_to_msg(self.run_id, self.config)))
+        self.create_publisher(RunExtras, topics.RUN_EXTRAS, topics.RUN_QOS).publish(
+            self.trust.sign(extras_to_msg(self.run_id, self.config)))
         self.stats_pub = self.create_publisher(GenerationStats, topics.GENERATION_STATS, topics.GENERATION_STATS_QOS)
         self.generation_pub = self.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
         # Every result of the two generations kept is latched: an archive or recorder that

@@ -34,7 +34,7 @@ from vsr_sim.body import validate
 SILENCE = 30.0               # seconds after which a recorder that has heard nothing of its run says so
 KEPT = 1000                  # messages of a topic that may wait for the recorder (a generation's results)
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
-FLUSH_AT_ONCE = {topics.RUN, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
+FLUSH_AT_ONCE = {topics.RUN, topics.RUN_EXTRAS, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
 # The uint32 fields after `run` that tell a run's end: a result's generation and robot, a
 # status's generation, generations, jobs done and total, the figures' generation.

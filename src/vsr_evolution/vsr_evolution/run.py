@@ -15,6 +15,7 @@ from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
 from vsr_learner.archive import Archive
 from vsr_learner.strategies import SOCIAL, Teacher, check_strategy
+from vsr_sim.body import parse as parse_body
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import make_task
 
@@ -33,6 +34,11 @@ class RunConfig:
     il_sigma: float = 0.1        # mutation of the individual learner's theta
     distance_inputs_always: bool = False   # the 321-parameter brain on every task
     catch_per_episode: bool = False        # Catch offsets per episode instead of per generation
+    # Fixed bodies (vsr_sim.body text, space-separated): robot i is always body i and no
+    # GA runs; a social strategy then learns by IL in generation 0, and from generation 1
+    # on from the previous one, each body its own parent (vsr-campaign's later stages).
+    bodies: str = ""
+    teacher_samples: int = 0               # teachers give from their first ones only (0: all)
 
     def __post_init__(self):
         check_strategy(self.strategy)
@@ -45,7 +51,32 @@ class RunConfig:
         if not self.il_sigma >= 0:
             raise ValueError(f"il_sigma must be >= 0, got {self.il_sigma!r}")
         self.bo_settings()      # n0 <= evals
-        self.make_task()        # a known task
+        make_task(self.task, self.distance_inputs_always, offset=(0, 0))       # a known task
+        if isinstance(self.teacher_samples, bool) or not isinstance(self.teacher_samples, int) \
+                or not (self.teacher_samples == 0 or self.n0 <= self.teacher_samples <= self.evals):
+            raise ValueError(f"teacher_samples must be 0 (all) or in n0..evals = {self.n0}..{self.evals}, "
+                             f"got {self.teacher_samples!r}")
+        if self.bodies:
+            self._check_fixed()
+
+    def _check_fixed(self) -> None:
+        bodies = self.fixed_bodies()
+        if self.pop != len(bodies):
+            raise ValueError(f"pop must be the number of fixed bodies, {len(bodies)}; got {self.pop}")
+        if self.strategy in SOCIAL and self.gens < 2:
+            raise ValueError(f"fixed bodies with {self.strategy} need gens >= 2 (generation 0 learns by IL, "
+                             f"the next ones from it); got {self.gens}")
+        if self.strategy not in SOCIAL and self.gens != 1:
+            raise ValueError(f"fixed bodies with {self.strategy} learn once: gens must be 1, got {self.gens}")
+
+    def fixed_bodies(self) -> list[np.ndarray]:
+        """The fixed bodies; [] when the GA evolves them. ValueError naming a bad one."""
+        return [parse_body(text) for text in self.bodies.split()]
+
+    def strategy_of(self, generation: int) -> str:
+        """The strategy of a generation's jobs: a fixed-body social run's first learns by IL."""
+        fixed_il = bool(self.bodies) and generation == 0 and self.strategy in SOCIAL
+        return "individual" if fixed_il else self.strategy
 
     def bo_settings(self) -> BOSettings:
         return BOSettings(n_final=self.evals, n_0=self.n0)
@@ -95,7 +126,9 @@ def evolve(config: RunConfig, evaluate: Evaluate,
            report: Callable[[GenerationStats], None] = lambda stats: None) -> RunResult:
     """Run the whole evolution; `report` is told of every finished generation."""
     d = config.make_task().parameter_count
-    population = [_newborn(config, i, d) for i in range(config.pop)]
+    fixed = config.fixed_bodies()
+    population = [_fixed(config, i, b, d) for i, b in enumerate(fixed)] if fixed else \
+        [_newborn(config, i, d) for i in range(config.pop)]
     run = RunResult(config)
     episodes = 0
     archive = Archive()
@@ -116,8 +149,8 @@ def evolve(config: RunConfig, evaluate: Evaluate,
             archive.add(generation, Teacher(result.robot, member.body, result.X, result.q))
         archive.drop_before(generation)
         if generation + 1 < config.gens:
-            population = [_offspring(config, generation + 1, i, population, fitness)
-                          for i in range(config.pop)]
+            population = [Member(m.body, None, i) for i, m in enumerate(population)] if fixed else \
+                [_offspring(config, generation + 1, i, population, fitness) for i in range(config.pop)]
     return run
 
 
@@ -125,6 +158,12 @@ def _newborn(config: RunConfig, robot: int, d: int) -> Member:
     rng = stream(config.seed, 0, robot, "birth")
     body = random_body(rng)
     return Member(body, rng.random(d) if config.strategy == "individual" else None)
+
+
+def _fixed(config: RunConfig, robot: int, body: np.ndarray, d: int) -> Member:
+    """A fixed body; one that learns by IL starts from a theta drawn from its own stream."""
+    learns_by_il = config.strategy_of(0) == "individual"
+    return Member(body, stream(config.seed, 0, robot, "theta").random(d) if learns_by_il else None)
 
 
 def _offspring(config: RunConfig, generation: int, robot: int, population: list[Member],
@@ -143,15 +182,16 @@ def _offspring(config: RunConfig, generation: int, robot: int, population: list[
 def _job(config: RunConfig, generation: int, robot: int, member: Member,
          archive: Archive) -> LearningJob:
     initial, chosen = (), ()
-    if config.strategy == "individual":
+    strategy = config.strategy_of(generation)
+    if strategy == "individual":
         initial = (member.theta,)
-    elif config.strategy in SOCIAL and generation > 0:
-        chosen, samples = archive.initial_samples(config.seed, config.strategy, generation, robot,
-                                                  member.body, member.parent, config.n0)
+    elif strategy in SOCIAL and generation > 0:
+        chosen, samples = archive.initial_samples(config.seed, strategy, generation, robot, member.body,
+                                                  member.parent, config.n0, config.teacher_samples)
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
-                       tuple(chosen), config.strategy != "no-bo", config.seed, config.bo_settings(),
-                       config.catch_per_episode, config.strategy, member.parent)
+                       tuple(chosen), strategy != "no-bo", config.seed, config.bo_settings(),
+                       config.catch_per_episode, strategy, member.parent, config.teacher_samples)
 
 
 def _in_order(results: list[LearningResult], jobs: list[LearningJob]) -> list[LearningResult]:

@@ -1,6 +1,7 @@
 """The runs a bag holds, rebuilt from its messages alone.
 
-A bag of the system (vsr-recorder) holds, per run id: the run's settings (/vsr/run),
+A bag of the system (vsr-recorder) holds, per run id: the run's settings (/vsr/run, and
+/vsr/run_extras in bags recorded since it came),
 every generation's bodies (/vsr/generation), every learned robot with all its samples
 (/vsr/results) and every finished generation's figures (/vsr/generation_stats). A
 resumed run republishes what it had: a copy counts once, and a copy that differs from
@@ -21,12 +22,12 @@ from rclpy.serialization import deserialize_message
 
 from vsr_evolution.run import GenerationStats, RunConfig
 from vsr_learner.job import LearningResult
-from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run
+from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run, RunExtras
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import check, messages, type_hash
 from vsr_msgs_py.convert import body_from_msg, leading_fields, result_fields, run_fields
 
-TYPES = {topics.RUN: Run, topics.GENERATION: Generation, topics.RESULTS: ResultMsg,
+TYPES = {topics.RUN: Run, topics.RUN_EXTRAS: RunExtras, topics.GENERATION: Generation, topics.RESULTS: ResultMsg,
          topics.GENERATION_STATS: StatsMsg}
 KEPT = ("none", "brains", "resume", "all")       # what a reader keeps of the results
 
@@ -122,6 +123,14 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         msg = deserialize_message(data, Run)
         _keep(runs, msg.run, RunLog(msg.run, RunConfig(**run_fields(msg))), lambda a, b: a.config == b.config,
               f"settings of run {msg.run}")
+    extras: dict = {}           # the settings Run lacks (a bag recorded before RunExtras has none)
+    for _, _, data, _ in messages(bag, topics=[topics.RUN_EXTRAS]):
+        msg = deserialize_message(data, RunExtras)
+        if msg.run not in runs:
+            raise ValueError(f"{bag}: settings of run {msg.run!r} on {topics.RUN_EXTRAS}, but not on {topics.RUN}")
+        _keep(extras, msg.run, run_fields(msg), lambda a, b: a == b, f"extra settings of run {msg.run}")
+    for run_id, values in extras.items():
+        runs[run_id].config = replace(runs[run_id].config, **values)
     for topic, _, data, _ in messages(bag, topics=[topics.GENERATION, topics.GENERATION_STATS, topics.RESULTS]):
         run_id, *numbers = leading_fields(data, 2 if topic == topics.RESULTS else 0)
         log = runs.get(run_id)

@@ -5,6 +5,8 @@ class, so a distributed run inherits exactly what a run in one process inherits:
 teachers of generation g are the robots of generation g - 1, and the random strategies
 draw from the stream keyed by (run seed, g, robot, "teachers").
 """
+from dataclasses import replace
+
 import numpy as np
 
 from vsr_learner.strategies import Teacher, choose
@@ -68,9 +70,12 @@ class Archive:
         return [self._robots[generation][i] for i in range(self._sizes[generation])]
 
     def initial_samples(self, seed: int, strategy: str, generation: int, robot: int, body: np.ndarray,
-                        parent: int | None, n_0: int) -> tuple[list[int], list[np.ndarray]]:
-        """(teachers, samples) for robot `robot` of `generation` of the run with `seed`."""
+                        parent: int | None, n_0: int, first: int = 0) -> tuple[list[int], list[np.ndarray]]:
+        """(teachers, samples) for robot `robot` of `generation` of the run with `seed`;
+        with `first`, each teacher is seen through its first `first` samples only."""
         if generation < 1:
             raise ValueError("generation 0 has no teachers")
-        return choose(strategy, self.teachers(generation - 1), body, parent,
-                      stream(seed, generation, robot, "teachers"), n_0)
+        teachers = self.teachers(generation - 1)
+        if first:
+            teachers = [replace(t, X=t.X[:first], q=t.q[:first]) for t in teachers]
+        return choose(strategy, teachers, body, parent, stream(seed, generation, robot, "teachers"), n_0)

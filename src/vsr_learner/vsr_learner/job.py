@@ -29,6 +29,7 @@ class LearningJob:
     catch_per_episode: bool = False  # new Catch offsets for every episode, not per generation
     strategy: str = "individual"     # how L_0 was (or is to be) chosen
     parent: int | None = None        # index of the parent in the previous generation
+    teacher_samples: int = 0         # social learning: teachers give from their first ones (0: all)
 
 
 @dataclass(frozen=True)

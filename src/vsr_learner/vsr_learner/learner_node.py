@@ -243,7 +243,8 @@ class Learner(Node):
         not answer, for `patience` seconds at most."""
         request = self.trust.sign(GetTeachers.Request(
             run=run_id, seed=job.seed, generation=job.generation, robot=job.robot, strategy=job.strategy,
-            body=body_to_msg(job.body), parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0))
+            body=body_to_msg(job.body), parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0,
+            teacher_samples=job.teacher_samples))
         deadline, said = time.monotonic() + self.patience, "no archive answered"
         while time.monotonic() < deadline:
             if self.archive.service_is_ready():

@@ -22,5 +22,7 @@ uint32 n_final
 uint32 n_0
 # Catch: draw new package offsets for every episode instead of using task's.
 bool catch_per_episode
+# Social learning: teachers give L_0 from their first teacher_samples samples; 0: all.
+uint32 teacher_samples
 # HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
 uint8[] signature

@@ -13,7 +13,8 @@ import numpy as np
 from rclpy.exceptions import InvalidServiceNameException, InvalidTopicNameException
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
-from vsr_msgs.msg import Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, Sample, Task
+from vsr_msgs.msg import (Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, RunExtras,
+                          Sample, Task)
 
 BODY_SIDE = 5
 MAX_NAME = 200               # characters of a server name: actions add up to 33 to it, DDS allows 255
@@ -125,7 +126,7 @@ def job_to_msg(job, run: str) -> LearningJobMsg:
                           parent=-1 if job.parent is None else job.parent,
                           theta=np.asarray(theta, dtype=float), seed=job.seed,
                           n_final=job.settings.n_final, n_0=job.settings.n_0,
-                          catch_per_episode=job.catch_per_episode)
+                          catch_per_episode=job.catch_per_episode, teacher_samples=job.teacher_samples)
 
 
 def job_fields(msg: LearningJobMsg) -> dict:
@@ -135,7 +136,8 @@ def job_fields(msg: LearningJobMsg) -> dict:
     return {"generation": int(msg.generation), "robot": int(msg.robot), "body": body_from_msg(msg.body),
             "initial": (theta,) if len(theta) else (), "use_bo": msg.strategy != "no-bo",
             "seed": int(msg.seed), "catch_per_episode": bool(msg.catch_per_episode),
-            "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent)}
+            "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent),
+            "teacher_samples": int(msg.teacher_samples)}
 
 
 ENVELOPE = ("run", "signature")     # the fields of a run message that no core object has
@@ -148,7 +150,7 @@ def _with_run(kind, run: str, core):
 
 
 def run_fields(msg) -> dict:
-    """A Run's or GenerationStats' fields but the run id and signature: keyword arguments
+    """A Run's, RunExtras' or GenerationStats' fields but the run id and signature: keyword arguments
     of the core's RunConfig (which checks them) or GenerationStats."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name not in ENVELOPE}
 
@@ -156,6 +158,11 @@ def run_fields(msg) -> dict:
 def run_to_msg(run: str, config) -> Run:
     """A run's id and its RunConfig as a message."""
     return _with_run(Run, run, config)
+
+
+def extras_to_msg(run: str, config) -> RunExtras:
+    """The settings of a run's RunConfig that Run does not hold, as a message."""
+    return _with_run(RunExtras, run, config)
 
 
 def stats_to_msg(run: str, stats) -> GenerationStats:

@@ -8,6 +8,7 @@ generation of the paper's runs).
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 RUN = "/vsr/run"                        # vsr_msgs/Run, once when a run starts
+RUN_EXTRAS = "/vsr/run_extras"          # vsr_msgs/RunExtras, with it
 GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
 GENERATION_STATS = "/vsr/generation_stats"  # vsr_msgs/GenerationStats, one per finished generation
 RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
@@ -43,7 +44,8 @@ HEARTBEAT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliabil
 SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 # The topics a run's bag holds, with their types and QoS: nothing else is recorded.
-RECORDED = {RUN: ("vsr_msgs/msg/Run", RUN_QOS), GENERATION: ("vsr_msgs/msg/Generation", GENERATION_QOS),
+RECORDED = {RUN: ("vsr_msgs/msg/Run", RUN_QOS), RUN_EXTRAS: ("vsr_msgs/msg/RunExtras", RUN_QOS),
+            GENERATION: ("vsr_msgs/msg/Generation", GENERATION_QOS),
             GENERATION_STATS: ("vsr_msgs/msg/GenerationStats", GENERATION_STATS_QOS),
             RESULTS: ("vsr_msgs/msg/LearningResult", RESULTS_QOS), STATUS: ("vsr_msgs/msg/RunStatus", STATUS_QOS),
             LEARNERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS), WORKERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS)}

@@ -11,6 +11,7 @@ import numpy as np
 from vsr_sim.brain import parameter_count
 
 TASKS = ("simple", "steps", "carry", "catch")
+STATIC = ("simple", "steps", "carry")   # the same world every episode (Catch's package moves)
 STEPS = 500                 # simulation steps of an episode
 DROP_HEIGHT = 1.5           # a package whose lowest point mass ends below this was dropped
 _WORLDS = {"simple": "simple.json", "steps": "steps.json", "carry": "carry.json", "catch": "simple.json"}

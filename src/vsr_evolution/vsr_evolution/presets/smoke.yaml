@@ -1,7 +1,11 @@
-# About a minute: three runs of a tiny budget, two at once; the tests' campaign.
+# About a minute: every stage at a tiny budget, two runs at once; the tests' campaign
+# (2 evolution runs; 6 potential runs, each best body on Steps, Simple and Carry; 2
+# bo-effectiveness runs on the 2 best bodies).
 tasks: [steps]
-strategies: [no-bo, individual, best-one]
+strategies: [no-bo, best-one]
 seeds: [1]
 budget: {pop: 2, gens: 2, evals: 3, n0: 1}
-stages: [evolution]
+stages: [evolution, potential, bo-effectiveness]
+potential: {evals: 3}
+bo-effectiveness: {evals: 4, bodies: best}
 in_flight: 2
