@@ -81,3 +81,16 @@ def test_drop_before_forgets_old_generations():
     archive.open_generation(1, 2)
     archive.drop_before(1)
     assert archive.counts() == {1: (0, 2)}
+
+
+def test_teachers_seen_through_their_first_samples():
+    """teacher_samples: who teaches and what it gives come from its first samples only."""
+    archive = filled()
+    first = [Teacher(t.index, t.body, t.X[:4], t.q[:4]) for t in (robot(i) for i in range(5))]
+    for strategy in ("best-one", "best-many", "parent"):
+        expected = choose(strategy, first, BODY, 2, stream(3, 1, 4, "teachers"), 3)
+        got = archive.initial_samples(3, strategy, generation=1, robot=4, body=BODY, parent=2, n_0=3, first=4)
+        assert got[0] == expected[0] and np.array_equal(np.array(got[1]), np.array(expected[1])), strategy
+    whole = archive.initial_samples(3, "best-many", generation=1, robot=4, body=BODY, parent=2, n_0=3)
+    cut = archive.initial_samples(3, "best-many", generation=1, robot=4, body=BODY, parent=2, n_0=3, first=4)
+    assert not np.array_equal(np.array(whole[1]), np.array(cut[1]))      # the later samples count otherwise

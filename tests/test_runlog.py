@@ -6,11 +6,12 @@ from rclpy.serialization import serialize_message
 from vsr_evolution.genotype import random_body
 from vsr_evolution.run import RunConfig
 from vsr_evolution.runlog import read_run, read_runs
+from vsr_sim.body import to_text
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter
-from vsr_msgs_py.convert import body_to_msg, result_to_msg, run_to_msg
+from vsr_msgs_py.convert import body_to_msg, extras_to_msg, result_to_msg, run_to_msg
 
 POP, SAMPLES, D, RUN = 3, 4, 6, "run-a"
 CONFIG = RunConfig(task="steps", strategy="best-many", pop=POP, gens=4, evals=SAMPLES, n0=2, seed=7)
@@ -20,16 +21,20 @@ RESULTS = {(g, i): LearningResult(g, i, RNG.random((SAMPLES, D)), RNG.normal(siz
            for g in range(3) for i in range(POP)}
 
 
-def write_bag(path, results=RESULTS, copies=(), hashes=None):
+def write_bag(path, results=RESULTS, copies=(), hashes=None, extras=()):
     """A killed run: generations 0 and 1 complete, one robot of generation 2 learned;
-    `copies` are results written again, as a resumed run republishes them."""
+    `copies` are results written again, as a resumed run republishes them. Without
+    `extras` (RunConfigs whose RunExtras it holds) it is a bag of before RunExtras."""
     with BagWriter(path) as bag:
-        for topic, kind in ((topics.RUN, "Run"), (topics.GENERATION, "Generation"), (topics.RESULTS, "LearningResult"),
-                            (topics.GENERATION_STATS, "GenerationStats")):
+        kinds = ((topics.RUN, "Run"), (topics.GENERATION, "Generation"), (topics.RESULTS, "LearningResult"),
+                 (topics.GENERATION_STATS, "GenerationStats")) + ((topics.RUN_EXTRAS, "RunExtras"),) * bool(extras)
+        for topic, kind in kinds:
             bag.add_topic(topic, f"vsr_msgs/msg/{kind}", _hash=(hashes or {}).get(topic))
         time = iter(range(1, 10**6))
         write = lambda topic, msg: bag.write(topic, serialize_message(msg), next(time))   # noqa: E731
         write(topics.RUN, run_to_msg(RUN, CONFIG))
+        for config in extras:
+            write(topics.RUN_EXTRAS, extras_to_msg(RUN, config))
         for g in range(3):
             write(topics.GENERATION, Generation(run=RUN, generation=g, bodies=[body_to_msg(b) for b in BODIES[g]],
                                                 parents=[-1] * POP))
@@ -109,3 +114,12 @@ def test_the_best_robot_is_of_a_complete_generation(tmp_path):
     log = read_run(bag, results="brains")
     assert log.best == (0, 0)                         # q 1.0 in generations 0 and 1: the first
     assert log.robot(log.best[0], 0)[1].generation == 0   # vsr-replay robot --best can take it
+
+
+def test_the_extra_settings_complete_the_run_and_a_bag_without_them_is_of_evolved_bodies(tmp_path, bag):
+    assert read_run(bag, results="none").config == CONFIG            # recorded before RunExtras: the defaults
+    fixed = RunConfig(**CONFIG.as_dict() | {"teacher_samples": 3, "bodies": " ".join(to_text(b) for b in BODIES[0])})
+    assert read_run(write_bag(tmp_path / "fixed", extras=[fixed, fixed]), results="none").config == fixed
+    other = RunConfig(**fixed.as_dict() | {"teacher_samples": 2})
+    with pytest.raises(ValueError, match="two different extra settings of run run-a"):
+        read_run(write_bag(tmp_path / "other", extras=[fixed, other]), results="none")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from vsr_evolution import stage_analysis
 from vsr_evolution.analysis import RunSummary, analyze
-from vsr_evolution.campaign import FILE, PlannedRun, read
+from vsr_evolution.campaign import FILE, read
 from vsr_evolution.runlog import RunLog, read_run, read_runs
 from vsr_evolution.stage_analysis import Learning, Relearned
 
@@ -33,17 +33,17 @@ def summary(name: str, log: RunLog) -> RunSummary:
                       log.bodies[generation][robot], [log.stats[g] for g in range(last + 1)])
 
 
-def campaign_bags(folder: Path, stage: str = "evolution") -> list[tuple[Path, str]]:
-    """The bags of a campaign's runs of `stage` that exist, each named by its run's folder."""
+def campaign_bags(folder: Path) -> list[tuple[Path, str]]:
+    """The bags of a campaign's evolution runs that exist, each named by its run's folder."""
     bags = [(folder / planned.folder / "bag", str(planned.folder)) for planned in read(folder / FILE).runs()
-            if planned.stage == stage]
+            if planned.stage == "evolution"]
     return [(bag, name) for bag, name in bags if bag.exists()]
 
 
-def finished_runs(folder: Path, stage: str, results: str) -> list[tuple[PlannedRun, RunLog]]:
-    """The finished runs of a later stage of a campaign, with their bags' logs; the others
-    are said and left out."""
-    runs = []
+def finished_runs(folder: Path, stage: str, results: str):
+    """The finished runs of a later stage of a campaign, one at a time with its bag's log
+    (a paper-size stage's samples do not fit in memory at once); the others are said and
+    left out."""
     for planned in read(folder / FILE).runs():
         bag = folder / planned.folder / "bag"
         if planned.stage != stage or not bag.exists():
@@ -55,8 +55,7 @@ def finished_runs(folder: Path, stage: str, results: str) -> list[tuple[PlannedR
         except Exception as error:
             print(f"{planned.folder}: left out ({error})", file=sys.stderr)
             continue
-        runs.append((planned, log))
-    return runs
+        yield planned, log
 
 
 def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Path], str]:

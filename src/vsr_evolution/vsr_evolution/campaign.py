@@ -15,7 +15,8 @@ the folder of each. vsr-campaign (campaign_cli) runs them on one pool of nodes.
 
 Runs are ordered by stage, then seed, task and strategy, so a stopped campaign has the
 whole comparison of its first seeds. The later stages learn on fixed bodies (RunConfig's
-`bodies`), taken from the evolution stage when it is done (SPEC.md, experiments 3, 4):
+`bodies`), the best of evolution runs, each once those runs are finished (SPEC.md,
+experiments 3, 4):
 - potential: each evolution run's best body re-learns its brain by IL from a random
   start, on its own task and on every other static task, with the stage's budget;
 - bo-effectiveness: each strategy's best body of a task (over the seeds), or the bodies

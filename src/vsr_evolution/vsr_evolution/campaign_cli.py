@@ -78,8 +78,7 @@ class Progress:
     jobs_finished: int = 0               # jobs and episodes of the finished runs
     episodes_finished: int = 0
     runs_done: int = 0
-    session_jobs: int = 0                # jobs and episodes learned this session by runs finished in it
-    session_episodes: int = 0
+    session_episodes: int = 0            # episodes learned this session by runs finished in it
     flights: dict = field(default_factory=dict)      # run id -> Flight
     done: set = field(default_factory=set)           # the folders of the finished runs
 
@@ -93,7 +92,6 @@ class Progress:
     def finish(self, flight: Flight, episodes: int) -> None:
         """Count a run that finished this session, and what it learned in it."""
         self.count(flight.planned, episodes)
-        self.session_jobs += flight.planned.jobs - flight.replayed[0]
         self.session_episodes += episodes - flight.replayed[1]
 
 
@@ -200,7 +198,7 @@ def main(argv=None) -> int:
                 episodes = finished(folder / planned.folder, planned)
             else:
                 episodes = None           # its bodies are not evolved yet
-        except ValueError as error:
+        except (OSError, ValueError, KeyError) as error:
             print(f"vsr-campaign: {error}; nothing was started", file=sys.stderr)
             return 1
         if episodes is None:
@@ -211,7 +209,8 @@ def main(argv=None) -> int:
           f"({campaign.in_flight} at once)", flush=True)
     if pending:
         pool = Pool(folder, campaign, options, key_file, server)
-        code = pool.run(pending, progress, sum(r.jobs for r in runs), len(runs))
+        code = pool.run(pending, progress, sum(r.jobs for r in runs), sum(r.jobs * r.config.evals for r in runs),
+                        len(runs))
         if code:
             return code
     return analyze_cli.main([str(folder)])
@@ -252,12 +251,17 @@ class Pool:
 
     def launch(self, planned: PlannedRun) -> Flight:
         """Start a run: afresh, or from its bag if it has one."""
+        try:
+            planned = planned.resolved(best_in(self.folder))
+        except (OSError, ValueError, KeyError) as error:
+            raise Failed(f"cannot take the bodies of {planned.folder} from its evolution runs: {error!r}") from None
         out = self.folder / planned.folder
         out.mkdir(parents=True, exist_ok=True)
         bag, run_id, replayed = out / BAG, uuid.uuid4().hex, (0, 0)
         if bag.exists():
             try:
-                if topics.RUN not in recovered_info(bag).topics:
+                held = recovered_info(bag).topics
+                if topics.RUN not in held or (topics.RUN_EXTRAS not in held and topics.RESULTS not in held):
                     shutil.rmtree(bag)
                     tqdm.write(f"{bag} held no run (its recorder was killed first): {planned.folder} starts afresh",
                                file=sys.stderr)
@@ -279,7 +283,7 @@ class Pool:
             flight.recorder = self.recorder(flight, append=False)
         return flight
 
-    def run(self, pending: deque, progress: Progress, jobs_total: int, runs_total: int) -> int:
+    def run(self, pending: deque, progress: Progress, jobs_total: int, episodes_total: int, runs_total: int) -> int:
         rclpy.init()
         node = rclpy.create_node(f"campaign_{self.tag}")
         trust = Trust(node, key_of(self.key_file))
@@ -301,8 +305,12 @@ class Pool:
         try:
             while pending or flights:
                 rclpy.spin_once(node, timeout_sec=0.1)
-                while pending and len(flights) < self.campaign.in_flight and ready(pending[0], progress.done):
-                    flight = self.launch(pending.popleft().resolved(best_in(self.folder)))
+                while len(flights) < self.campaign.in_flight:
+                    planned = next((p for p in pending if ready(p, progress.done)), None)
+                    if planned is None:
+                        break
+                    pending.remove(planned)
+                    flight = self.launch(planned)
                     flights[flight.run_id] = flight
                 if pending and not flights:
                     raise Failed(f"{pending[0].folder} waits for runs that are not finished: {pending[0].sources}")
@@ -315,7 +323,7 @@ class Pool:
                 self.keep_archive()
                 if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
                     told = time.monotonic()
-                    status = self.status(progress, jobs_total, runs_total, told - started)
+                    status = self.status(progress, jobs_total, episodes_total, runs_total, told - started)
                     bar.update(status.jobs_done - bar.n)
                     bar.set_postfix_str(f"runs {status.runs_done}/{runs_total} ({status.runs_in_flight} in flight), "
                                         f"episodes {status.episodes}, {status.episodes_per_s:.2f}/s, "
@@ -383,20 +391,20 @@ class Pool:
         self.archive = self.start(self.archive_args, self.log)
         self.shared.insert(0, self.archive)
 
-    def status(self, progress: Progress, jobs_total: int, runs_total: int, elapsed: float) -> CampaignStatus:
+    def status(self, progress: Progress, jobs_total: int, episodes_total: int, runs_total: int,
+               elapsed: float) -> CampaignStatus:
+        """The campaign's progress; its ETA counts episodes (a later stage's job is longer)."""
         flights = progress.flights.values()
         jobs = progress.jobs_finished + sum(f.last.jobs_done for f in flights if f.last)
         episodes = progress.episodes_finished + sum(f.last.episodes for f in flights if f.last)
         # Learned this session: not what the bags of resumed runs gave back.
         learned = sum(max(f.last.episodes - f.replayed[1], 0) for f in flights if f.last)
-        learned_jobs = sum(max(f.last.jobs_done - f.replayed[0], 0) for f in flights if f.last)
         learned += progress.session_episodes
-        learned_jobs += progress.session_jobs
         return CampaignStatus(campaign=str(self.folder.resolve()), runs_done=progress.runs_done,
                               runs_in_flight=len(progress.flights), runs_total=runs_total, jobs_done=jobs,
                               jobs_total=jobs_total, episodes=episodes,
                               episodes_per_s=learned / elapsed if elapsed > 0 else 0.0, elapsed=elapsed,
-                              eta=elapsed / learned_jobs * (jobs_total - jobs) if learned_jobs else float("nan"))
+                              eta=elapsed / learned * (episodes_total - episodes) if learned else float("nan"))
 
 
 def line(status: CampaignStatus) -> str:

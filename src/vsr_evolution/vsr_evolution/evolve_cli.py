@@ -34,8 +34,8 @@ HELP = {
     "il_sigma": "mutation sigma of the individual learner's theta",
     "distance_inputs_always": "give every task the 321-parameter brain (distance inputs 0 without a package)",
     "catch_per_episode": "draw Catch's package offsets for every episode (default: once per generation)",
-    "bodies": "fixed bodies instead of the GA's, e.g. '00000/33333/30003/30003/40004 ...' (pop = their number; "
-              "a social strategy learns by IL in generation 0, then from it)",
+    "bodies": "fixed bodies instead of the GA's, e.g. '00000/33333/30003/30003/40004 ...'; --pop must be their "
+              "number, --gens 1 (or >= 2 with a social strategy, which learns by IL in generation 0, then from it)",
     "teacher_samples": "teachers give from their first N samples only (0: all)",
 }
 

@@ -33,7 +33,7 @@ from vsr_evolution.runlog import RunLog, read_run
 from vsr_evolution.settings import EXTRA
 from vsr_msgs.msg import Run, RunStatus
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import IncompleteBag, recover
+from vsr_msgs_py.bag import IncompleteBag, check, recover
 from vsr_msgs_py.convert import seconds
 from vsr_msgs_py.signing import ENV, key_of, new_key
 from vsr_msgs_py.spin import PARENT
@@ -309,4 +309,6 @@ def incomplete(bag: Path, run_id: str) -> str:
         return str(error)
     if not log.finished:
         return f"generation {log.last_complete() + 1} of {log.config.gens} is not complete in it"
+    if topics.RUN_EXTRAS not in check(bag).topics:
+        return f"it has no {topics.RUN_EXTRAS} (the run's fixed bodies and teacher samples)"
     return ""

@@ -38,7 +38,7 @@ FLUSH_AT_ONCE = {topics.RUN, topics.RUN_EXTRAS, topics.GENERATION, topics.RESULT
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
 # The uint32 fields after `run` that tell a run's end: a result's generation and robot, a
 # status's generation, generations, jobs done and total, the figures' generation.
-FOLLOWED = {topics.RUN: 0, topics.RESULTS: 2, topics.STATUS: 4, topics.GENERATION_STATS: 1}
+FOLLOWED = {topics.RUN: 0, topics.RUN_EXTRAS: 0, topics.RESULTS: 2, topics.STATUS: 4, topics.GENERATION_STATS: 1}
 
 
 class Recorder(Node):
@@ -52,6 +52,8 @@ class Recorder(Node):
         self.bag = BagWriter(options.out, append=options.append,
                              custom_data={"run": options.run} if options.run else None)
         self.config = None                          # the recorded run's Run message, once heard
+        self.extras: dict[str, object] = {}         # run id -> its first RunExtras
+        self.has_extras = False                     # the recorded run's RunExtras recorded
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
         self.finished = False                       # its status of all jobs done recorded
@@ -105,6 +107,10 @@ class Recorder(Node):
                 raise ValueError(f"run {msg.run!r} has other settings already: a run's settings do not change")
             self.settings[msg.run] = known or (msg, RunShape.of(msg))
             return
+        if topic == topics.RUN_EXTRAS:
+            if self.extras.setdefault(msg.run, msg) != msg:
+                raise ValueError(f"run {msg.run!r} has other extra settings already: a run's settings do not change")
+            return
         shape = self.settings.get(getattr(msg, "run", None), (None, None))[1]
         if shape is None:
             return                                  # settings not heard yet: nothing to check against
@@ -121,9 +127,12 @@ class Recorder(Node):
 
     def follow(self, topic: str, data: bytes, numbers: tuple) -> None:
         """Close once the run's end is recorded: its last generation's figures, every robot
-        of it and the status of all jobs done (each topic comes in its own order)."""
+        of it, the status of all jobs done and its extra settings (each topic comes in its
+        own order)."""
         if topic == topics.RUN:
             self.config = deserialize_message(data, Run)
+        elif topic == topics.RUN_EXTRAS:
+            self.has_extras = True
         elif topic == topics.RESULTS:
             generation, robot = numbers
             self.robots.setdefault(generation, set()).add(robot)
@@ -133,7 +142,8 @@ class Recorder(Node):
         else:
             self.figures.add(numbers[0])
         last = self.config.gens - 1 if self.config else None
-        if self.finished and last in self.figures and len(self.robots.get(last, ())) == self.config.pop:
+        if self.finished and self.has_extras and last in self.figures \
+                and len(self.robots.get(last, ())) == self.config.pop:
             self.get_logger().info(f"run {self.only} is recorded to its end")
             self.context.try_shutdown()
 

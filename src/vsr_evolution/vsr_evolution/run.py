@@ -15,7 +15,7 @@ from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
 from vsr_learner.archive import Archive
 from vsr_learner.strategies import SOCIAL, Teacher, check_strategy
-from vsr_sim.body import parse as parse_body
+from vsr_sim.body import parse as parse_body, to_text
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import make_task
 
@@ -56,7 +56,8 @@ class RunConfig:
                 or not (self.teacher_samples == 0 or self.n0 <= self.teacher_samples <= self.evals):
             raise ValueError(f"teacher_samples must be 0 (all) or in n0..evals = {self.n0}..{self.evals}, "
                              f"got {self.teacher_samples!r}")
-        if self.bodies:
+        if self.bodies:           # one text per body set: the same bodies, the same config
+            object.__setattr__(self, "bodies", " ".join(to_text(b) for b in self.fixed_bodies()))
             self._check_fixed()
 
     def _check_fixed(self) -> None:

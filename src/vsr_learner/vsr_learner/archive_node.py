@@ -140,6 +140,9 @@ class ArchiveNode(Node):
         try:
             if request.n_0 < 1:
                 raise ValueError(f"n_0 = {request.n_0}: a social learner takes at least one sample")
+            if 0 < request.teacher_samples < request.n_0:
+                raise ValueError(f"teacher_samples = {request.teacher_samples} is less than n_0 = {request.n_0}: "
+                                 f"a teacher could not give n_0 of its first samples")
             if request.strategy not in SOCIAL:
                 raise ValueError(f"strategy {request.strategy!r} takes no teachers; "
                                  f"choose one of {', '.join(SOCIAL)}")
