@@ -1,5 +1,5 @@
-"""Campaigns: the file and its checks, the runs it makes, and vsr-campaign on a real pool
-of nodes, uninterrupted and killed then resumed, against vsr-evolve's files."""
+"""Campaigns: the file and its checks, the runs it makes in every stage, and vsr-campaign
+on a real pool of nodes, killed in a later stage and resumed, against vsr-evolve's files."""
 import json
 import os
 import re
