@@ -10,9 +10,16 @@ alternate (process, campaign, process, campaign, ...) so a drift of the machine'
 falls on both. A run waits at each generation's barrier for its slowest robot: only
 other runs' jobs keep the workers busy then. Prints `campaign_over_pool: X` last: the
 median campaign rate over 2 x the median single-process rate (goal >= 0.97).
+
+Where the CPU goes: the CPU time of every process of the campaign (read from /proc while
+it runs, by executable; its pool's start-up included, its analysis not), per episode
+learned, against the single process's CPU per episode (its episodes, BO and GA).
+`cpu_over_one_process` is the single process's over the campaign's: on 2 cores that both
+keep busy, the campaign's rate cannot be much above it whatever its scheduling.
 """
 import os
 import statistics
+from collections import Counter
 import subprocess
 import sys
 import tempfile
@@ -34,17 +41,37 @@ CAMPAIGN = {"tasks": ["steps"], "strategies": ["no-bo", "individual", "best-one"
             "budget": {"pop": 3, "gens": 2, "evals": 3, "n0": 1}, "stages": ["evolution"], "in_flight": 3}
 
 
-def single_process() -> float:
-    """Episodes per second of the campaign's runs evolved here, one after another."""
-    started, episodes = time.perf_counter(), 0
+def single_process() -> tuple[float, float]:
+    """Episodes per second of the campaign's runs evolved here, one after another, and
+    the CPU seconds an episode."""
+    started, cpu, episodes = time.perf_counter(), time.process_time(), 0
     for planned in parse(CAMPAIGN, "bench").runs():
         run = evolve(planned.config, lambda jobs: [run_job(job) for job in jobs])
         episodes += run.generations[-1].episodes
-    return episodes / (time.perf_counter() - started)
+    return episodes / (time.perf_counter() - started), (time.process_time() - cpu) / episodes
 
 
-def pooled(folder: Path) -> float:
-    """Episodes per second of the campaign on its pool, between its first finished job and its end."""
+TICK = os.sysconf("SC_CLK_TCK")
+CPU_PERIOD = 0.5             # seconds between two reads of the campaign's processes' CPU time
+
+
+def children_cpu(parent: int, cpu: dict) -> None:
+    """Record in `cpu` ({pid: (executable, CPU seconds)}) the parent's and its children's
+    CPU time so far (a process that ends between two calls loses its last moments)."""
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            if int(pid) != parent and int(stat[1]) != parent:
+                continue
+            command = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            cpu[int(pid)] = (os.path.basename(command[1].decode()), (int(stat[11]) + int(stat[12])) / TICK)
+        except (OSError, IndexError):
+            continue                              # ended meanwhile
+
+
+def pooled(folder: Path) -> tuple[float, Counter, int]:
+    """Episodes per second of the campaign on its pool, between its first finished job and
+    its end, the CPU seconds of its processes by executable, and its episodes."""
     spec = folder.parent / "campaign.yaml"
     spec.write_text(yaml.safe_dump(CAMPAIGN))
     heard: list[CampaignStatus] = []
@@ -53,8 +80,12 @@ def pooled(folder: Path) -> float:
     process = subprocess.Popen([os.path.join(os.path.dirname(sys.executable), "vsr-campaign"), str(spec),
                                 "--out", str(folder), "--workers", str(WORKERS), "--verify", "0"],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    cpu, read = {}, 0.0
     while process.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.1)
+        if time.monotonic() - read >= CPU_PERIOD and (not heard or heard[-1].runs_done < heard[-1].runs_total):
+            children_cpu(process.pid, cpu)         # (not in its analysis, at the end)
+            read = time.monotonic()
     for _ in range(20):
         rclpy.spin_once(node, timeout_sec=0.05)
     node.destroy_node()
@@ -64,24 +95,34 @@ def pooled(folder: Path) -> float:
     first, last = mine[0], mine[-1]
     if last.runs_done != last.runs_total:
         raise SystemExit(f"the last status heard is not the campaign's end: {last}")
-    return (last.episodes - first.episodes) / (last.elapsed - first.elapsed)
+    by_kind = Counter()
+    for kind, seconds in cpu.values():
+        by_kind[kind] += seconds
+    return (last.episodes - first.episodes) / (last.elapsed - first.elapsed), by_kind, last.episodes
 
 
 def main() -> None:
     rclpy.init()
-    single, pool = [], []
+    single, pool, single_cpu, pool_cpu = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         os.environ[ENV] = str(new_key(Path(tmp) / "key"))
         for k in range(ROUNDS):
-            single.append(single_process())
-            print(f"round {k + 1}: one process {single[-1]:.2f} episodes/s", flush=True)
+            rate, cpu = single_process()
+            single.append(rate)
+            single_cpu.append(cpu)
+            print(f"round {k + 1}: one process {rate:.2f} episodes/s, {cpu:.3f} s of CPU an episode", flush=True)
             (Path(tmp) / f"round{k}").mkdir()
-            pool.append(pooled(Path(tmp) / f"round{k}" / "campaign"))
-            print(f"round {k + 1}: campaign on {WORKERS} workers {pool[-1]:.2f} episodes/s", flush=True)
+            rate, by_kind, episodes = pooled(Path(tmp) / f"round{k}" / "campaign")
+            pool.append(rate)
+            pool_cpu.append(sum(by_kind.values()) / episodes)
+            print(f"round {k + 1}: campaign on {WORKERS} workers {rate:.2f} episodes/s, {pool_cpu[-1]:.3f} s of CPU "
+                  f"an episode in all (" + ", ".join(f"{kind} {seconds / episodes:.3f}"
+                                                     for kind, seconds in by_kind.most_common()) + ")", flush=True)
     rclpy.try_shutdown()
     one, campaign = statistics.median(single), statistics.median(pool)
     print(f"median: one process {one:.2f}, campaign {campaign:.2f} episodes/s ({len(parse(CAMPAIGN, 'bench').runs())} "
           f"runs, {CAMPAIGN['in_flight']} in flight, {WORKERS} workers)")
+    print(f"cpu_over_one_process: {statistics.median(single_cpu) / statistics.median(pool_cpu):.2f}")
     print(f"campaign_over_pool: {campaign / (WORKERS * one):.2f}")
 
 

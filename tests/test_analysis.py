@@ -6,11 +6,12 @@ from itertools import combinations
 import matplotlib.image
 import numpy as np
 import pytest
-from scipy.stats import mannwhitneyu
+from scipy.stats import kruskal, mannwhitneyu
 
 from vsr_evolution.analysis import RunSummary, _median_iqr, analyze
 from vsr_evolution.run import GenerationStats
-from vsr_evolution.stage_analysis import Learning, Relearned, best_so_far, bo_effectiveness, potential
+from vsr_evolution.stage_analysis import (METHODS, Learning, Relearned, best_so_far, bo_effectiveness,
+                                          potential)
 from vsr_learner.strategies import PAPER_NAMES, STRATEGIES as ALL_STRATEGIES
 from vsr_sim.body import active_rate, compactness
 
@@ -223,3 +224,45 @@ def test_the_later_stages_tables_figures_and_sections(tmp_path):
         ("SL", "2", "4.5", "4"), ("SL", "4", "6.5", "4")]
     assert "| SL | 4 | 4.50 | 6.50 (4) |" in text
     assert matplotlib.image.imread(tmp_path / "bo_effectiveness_simple.png").ndim == 3
+
+
+def test_the_later_stages_tests(tmp_path):
+    """Kruskal-Wallis of the re-learned q* across strategies per source and target, and
+    Mann-Whitney U of the methods' best q so far after the budget and at the end (BH per
+    task): computed on the right groups, said in the summary, untestable cases named."""
+    low, high = [2.0, 3.0, 7.0], [12.0, 13.0, 17.0]
+    relearned = [Relearned("simple", "simple", strategy, seed, q, 20.0)
+                 for strategy, values in (("parent", low), ("best-many", high)) for seed, q in enumerate(values)]
+    relearned += [Relearned("simple", "steps", "parent", seed, 1.0, 20.0) for seed in range(3)]    # one strategy
+    relearned += [Relearned("simple", "carry", strategy, seed, 4.0, 20.0)
+                  for strategy in ("parent", "best-many") for seed in range(2)]                      # all equal
+    _, text = potential(relearned, tmp_path)
+    rows = {r["target"]: r for r in csv.DictReader(open(tmp_path / "potential_tests.csv"))}
+    expected = kruskal(low, high)
+    assert (rows["simple"]["strategies"], rows["simple"]["runs"]) == ("2", "6")
+    assert float(rows["simple"]["H"]) == expected.statistic and float(rows["simple"]["p"]) == expected.pvalue
+    assert rows["steps"]["p"] == "" and "fewer than 2 strategies" in rows["steps"]["note"]
+    assert rows["carry"]["p"] == "" and "every q* is the same" in rows["carry"]["note"]
+    assert f"- on simple: H = {expected.statistic:.3g}, p = {expected.pvalue:.3g} (2 strategies, 6 runs)" in text
+    assert "- on simple, its own task: re-learned below its co-evolution's q* in 6 of 6 runs" in text
+
+    rng = np.random.default_rng(5)
+    level = {"No-BO": 0.0, "IL": 0.0, "SL": 10.0}
+    learning = [Learning("simple", method, seed, 0, rng.uniform(0, 1, 6) + level[method])
+                for method in METHODS for seed in range(8)]
+    learning += [Learning("carry", "IL", 0, 0, np.arange(6.0))]                        # one body: not tested
+    _, text = bo_effectiveness(learning, 4, tmp_path)
+    tests = list(csv.DictReader(open(tmp_path / "bo_effectiveness_tests.csv")))
+    simple = [t for t in tests if t["task"] == "simple"]
+    assert [(t["iteration"], t["method_a"], t["method_b"]) for t in simple] == [
+        (str(i), a, b) for i in (4, 6) for a, b in combinations(METHODS, 2)]
+    curves = {m: best_so_far([b for b in learning if (b.task, b.method) == ("simple", m)]) for m in METHODS}
+    for t in simple:
+        i = int(t["iteration"]) - 1
+        result = mannwhitneyu(curves[t["method_a"]][:, i], curves[t["method_b"]][:, i], alternative="two-sided")
+        assert float(t["U"]) == result.statistic and float(t["p"]) == result.pvalue
+    assert {(t["method_a"], t["method_b"]) for t in simple if t["significant"] == "True"} == {
+        ("No-BO", "SL"), ("IL", "SL")}
+    assert "- after 4: SL > No-BO (U = 0" in text and "- after 6: SL > IL" in text
+    assert [t["note"] for t in tests if t["task"] == "carry"] == []     # one method: no pair
+    assert "carry:" in text and "- one method only: nothing to compare" in text

@@ -36,25 +36,29 @@ def test_presets_parse_and_paper_is_the_papers_experiment():
     for name in PRESETS:
         preset(name)
     paper = preset("paper").runs()
-    assert [sum(r.stage == stage for r in paper) for stage in STAGES] == [
-        9 * 4 * 20, 20 * 9 * (3 + 3 + 3 + 4), 20 * 4 * 2]      # Catch's bodies re-learn on Catch and 3 static tasks
+    assert [sum(r.stage == stage for r in paper) for stage in STAGES] == [9 * 4 * 20, 20 * 4, 20 * 4 * 2]
     assert paper[0].config == RunConfig(task="simple", strategy="no-bo", seed=0)   # the paper's budget
-    assert paper[720].config == RunConfig(task="simple", strategy="individual", seed=0, pop=1, gens=1, evals=500)
+    assert paper[720].config == RunConfig(task="simple", strategy="individual", seed=0, pop=36, gens=1, evals=500)
+    # Each static task re-learns the bodies of all 4 tasks, Catch only its own: 9 x (3 + 3 + 3 + 4) per seed.
+    assert [(r.config.task, r.config.pop) for r in paper[720:724]] == [
+        ("simple", 36), ("steps", 36), ("carry", 36), ("catch", 9)]
 
 
 def test_the_later_stages_learn_on_the_evolved_bodies():
     c = campaign(stages=list(STAGES), potential={"evals": 6}, **{"bo-effectiveness": {"evals": 7, "bodies": "best"}})
     runs = c.runs()
     potential = [r for r in runs if r.stage == "potential"]
-    assert len(potential) == 2 * 2 * 3 * 2     # seeds x source tasks x (own + other static tasks) x strategies
-    assert [str(r.folder) for r in potential[:3]] == ["potential/steps-to-steps/no-bo/seed0",
-                                                      "potential/steps-to-steps/best-many/seed0",
-                                                      "potential/steps-to-simple/no-bo/seed0"]
-    assert {r.folder.parts[1] for r in potential} == {"steps-to-steps", "steps-to-simple", "steps-to-carry",
-                                                      "carry-to-carry", "carry-to-simple", "carry-to-steps"}
-    assert potential[1].sources == ((Path("evolution/steps/best-many/seed0"),),)
-    assert potential[1].config == RunConfig(task="steps", strategy="individual", seed=0, pop=1, gens=1, evals=6,
+    assert [str(r.folder) for r in potential] == [f"potential/{task}/individual/seed{seed}" for seed in (0, 1)
+                                                  for task in ("steps", "simple", "carry")]   # own tasks first
+    evolved = tuple((Path(f"evolution/{task}/{strategy}/seed1"),) for task in ("steps", "carry")
+                    for strategy in ("no-bo", "best-many"))      # robot i: the best body of sources[i]
+    assert all(r.sources == evolved for r in potential[3:])
+    assert potential[4].config == RunConfig(task="simple", strategy="individual", seed=1, pop=4, gens=1, evals=6,
                                             n0=2)
+    only_catch = campaign(tasks=["catch"], stages=list(STAGES), potential={"evals": 6},
+                          **{"bo-effectiveness": {"evals": 7, "bodies": "best"}})
+    assert [(r.config.task, r.config.pop) for r in only_catch.runs() if r.stage == "potential"][:4] == [
+        ("catch", 2), ("simple", 2), ("steps", 2), ("carry", 2)]
     bo = [r for r in runs if r.stage == "bo-effectiveness"]
     assert [str(r.folder) for r in bo[:2]] == ["bo-effectiveness/steps/no-bo/seed0",
                                                "bo-effectiveness/steps/il-sl/seed0"]
@@ -222,11 +226,12 @@ def same_as_evolve(folder: Path, references: dict) -> None:
 
 @pytest.mark.slow
 def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analysis_and_progress(
-        tmp_path, references, ros_context, executor, ros_domain):
+        tmp_path, references, ros_context, executor, ros_domain, monkeypatch):
     """All three stages, two runs at once, on one pool of 1 learner and 2 workers. SIGKILL
     once the evolution stage is done and a later stage's run is in flight; --resume keeps
     the finished runs as they are and ends with vsr-evolve's files, and the analysis of
-    every stage. A watcher hears the campaign's progress on /vsr/campaign, signed."""
+    every stage. A watcher hears the campaign's progress on /vsr/campaign, signed. A
+    finished run's bag is read again only once its files change."""
     node = rclpy.create_node("watcher", context=ros_context)
     heard = []
     node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
@@ -260,8 +265,8 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     for _ in range(20):                             # the last status, if it is still on its way
         executor.spin_once(timeout_sec=0.05)
     said = output(resumed)
-    done = int(re.search(rf"campaign {folder}: 10 runs, (\d+) finished, \d+ to run", said).group(1))
-    assert 2 <= done < 10 and [path.stat().st_mtime_ns for path in evolved] == kept
+    done = int(re.search(rf"campaign {folder}: 7 runs, (\d+) finished, \d+ to run", said).group(1))
+    assert 2 <= done < 7 and [path.stat().st_mtime_ns for path in evolved] == kept
     assert going                                    # each went on from its bag, in a second file of it (or,
     for run in going:                               # killed before its run was in its bag, started afresh)
         assert (folder / run / "bag" / "bag_1.mcap").exists() or f"{folder / run / 'bag'} held no run" in said, said
@@ -273,15 +278,32 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     assert len(rows) == 3 and "evolution/steps/best-one/seed1" in rows[1]
     potential = (analysis / "potential.csv").read_text().splitlines()
     assert len(potential) == 7 and potential[1].startswith("steps,carry,best-one,1,")
+    for row in potential[1:]:                       # each robot's source: its strategy's evolution run
+        strategy, evolved_q_star = row.split(",")[2], float(row.split(",")[-1])
+        assert evolved_q_star == json.loads((folder / f"evolution/steps/{strategy}/seed1/result.json").read_text())[
+            "q_star"], row
     curves = (analysis / "bo_effectiveness.csv").read_text().splitlines()
     assert len(curves) == 1 + 3 * 4 and {row.split(",")[1] for row in curves[1:]} == {"No-BO", "IL", "SL"}
     for png in ("qstar_steps.png", "potential.png", "bo_effectiveness_steps.png"):
         assert (analysis / png).read_bytes()[:4] == b"\x89PNG"
     summary = (analysis / "summary.md").read_text()
     assert "## Potential and transfer" in summary and "## BO effectiveness" in summary
-    assert "runs 10/10 (0 in flight), jobs 20/20, episodes 66" in said
+    assert "runs 7/7 (0 in flight), jobs 20/20, episodes 66" in said
     assert heard and all(key().verify(msg) for msg in heard)
     last = heard[-1]
     assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
-        (10, 0, 10, 20, 20, 66)
+        (7, 0, 7, 20, 20, 66)
     assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
+
+    first = runs[0]
+    out = folder / first.folder
+    assert all((folder / run.folder / campaign_cli.FINISHED).exists() for run in runs)
+    with monkeypatch.context() as patched:
+        patched.setattr(campaign_cli, "read_run", lambda *_, **__: pytest.fail("a marked bag was read"))
+        assert campaign_cli.finished(out, first) == campaign_cli.episodes_of(out)
+        bag_file = next((out / "bag").glob("*.mcap"))
+        os.utime(bag_file, ns=(bag_file.stat().st_atime_ns, bag_file.stat().st_mtime_ns + 1))
+        with pytest.raises(pytest.fail.Exception, match="a marked bag was read"):
+            campaign_cli.finished(out, first)      # changed: read again
+    assert campaign_cli.finished(out, first) == campaign_cli.episodes_of(out)
+    assert campaign_cli.marked(out, first)      # marked again, as its files are now

@@ -9,8 +9,10 @@ generations it completed (and says so). Given a campaign's folder (vsr-campaign)
 analyses the campaign's runs, each named by its folder, into DIR/analysis; a run whose
 bag is unreadable (killed: vsr-bag recover mends it) or has no complete generation yet
 is left out, and said so. The later stages' finished runs add potential.csv and .png
-(each best body re-learned on each task) and bo_effectiveness.csv and _<task>.png (best q
-so far against learning iteration for No-BO, IL and SL), and their sections of summary.md.
+(each best body re-learned on each task, with a Kruskal-Wallis test across strategies in
+potential_tests.csv) and bo_effectiveness.csv and _<task>.png (best q so far against
+learning iteration for No-BO, IL and SL, with the Mann-Whitney U tests of the pairs in
+bo_effectiveness_tests.csv), and their sections of summary.md.
 """
 import argparse
 import math
@@ -19,7 +21,7 @@ from pathlib import Path
 
 from vsr_evolution import stage_analysis
 from vsr_evolution.analysis import RunSummary, analyze
-from vsr_evolution.campaign import FILE, read
+from vsr_evolution.campaign import FILE, PlannedRun, read
 from vsr_evolution.runlog import RunLog, read_run, read_runs
 from vsr_evolution.stage_analysis import Learning, Relearned
 
@@ -40,11 +42,11 @@ def campaign_bags(folder: Path) -> list[tuple[Path, str]]:
     return [(bag, name) for bag, name in bags if bag.exists()]
 
 
-def finished_runs(folder: Path, stage: str, results: str):
+def finished_runs(folder: Path, plan: list[PlannedRun], stage: str, results: str):
     """The finished runs of a later stage of a campaign, one at a time with its bag's log
     (a paper-size stage's samples do not fit in memory at once); the others are said and
     left out."""
-    for planned in read(folder / FILE).runs():
+    for planned in plan:
         bag = folder / planned.folder / "bag"
         if planned.stage != stage or not bag.exists():
             continue
@@ -61,11 +63,14 @@ def finished_runs(folder: Path, stage: str, results: str):
 def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Path], str]:
     """The tables, figures and summary sections of a campaign's later stages; `evolved`
     gives the q* of each evolution run by its folder."""
-    relearned = [Relearned(planned.task_label.split("-to-")[0], log.config.task, planned.approach,
-                           log.config.seed, log.stats[0].best_q, evolved.get(str(planned.sources[0][0]), math.nan))
-                 for planned, log in finished_runs(folder, "potential", "none")]
+    plan = read(folder / FILE).runs()
+    source = {p.folder: p.config for p in plan if p.stage == "evolution"}    # robot i's: its sources[i]
+    relearned = [Relearned(source[of].task, log.config.task, source[of].strategy, log.config.seed,
+                           log.results[0, robot].fitness, evolved.get(str(of), math.nan))
+                 for planned, log in finished_runs(folder, plan, "potential", "brains")
+                 for robot, (of,) in enumerate(planned.sources)]
     learning = [Learning(log.config.task, method, log.config.seed, robot, log.results[generation, robot].q)
-                for planned, log in finished_runs(folder, "bo-effectiveness", "all")
+                for planned, log in finished_runs(folder, plan, "bo-effectiveness", "all")
                 for generation, method in enumerate(("No-BO",) if log.config.strategy == "no-bo" else ("IL", "SL"))
                 for robot in range(log.config.pop)]
     paths, text = stage_analysis.potential(relearned, out) if relearned else ([], "")

@@ -18,7 +18,9 @@ whole comparison of its first seeds. The later stages learn on fixed bodies (Run
 `bodies`), the best of evolution runs, each once those runs are finished (SPEC.md,
 experiments 3, 4):
 - potential: each evolution run's best body re-learns its brain by IL from a random
-  start, on its own task and on every other static task, with the stage's budget;
+  start, on its own task and on every other static task, with the stage's budget; one
+  run per target task and seed learns all the bodies bound for it (robot i: the best of
+  sources[i]), so that the stage is as wide as the evolution's;
 - bo-effectiveness: each strategy's best body of a task (over the seeds), or the bodies
   given, learns by No-BO, and by IL (generation 0) then SL (generation 1, each body
   taking the best n0 of the first `evals` samples of its own IL: the budget's evals).
@@ -60,39 +62,36 @@ class Campaign:
     def runs(self) -> list["PlannedRun"]:
         """Every run of the campaign, in the order they start; a later stage's runs have
         no bodies yet (`sources` says whose best bodies they take: PlannedRun.resolved)."""
-        runs = []
-        if "evolution" in self.stages:
-            runs += [PlannedRun("evolution", self._config(task, strategy, seed))
+        evolution = [PlannedRun("evolution", self._config(task, strategy, seed))
                      for seed in self.seeds for task in self.tasks for strategy in self.strategies]
+        evolved = {(r.config.task, r.config.strategy, r.config.seed): r.folder for r in evolution}
+        runs = evolution if "evolution" in self.stages else []
         if "potential" in self.stages:
-            runs += [PlannedRun("potential", self._config(target, "individual", seed, 1, 1, self.later["potential"]),
-                                f"{source}-to-{target}", strategy, ((self._evolved(source, strategy, seed),),))
-                     for seed in self.seeds for source in self.tasks for target in targets(source)
-                     for strategy in self.strategies]
+            for seed in self.seeds:
+                for target in dict.fromkeys(t for source in self.tasks for t in targets(source)):
+                    sources = tuple((evolved[source, strategy, seed],) for source in self.tasks
+                                    if target in targets(source) for strategy in self.strategies)
+                    config = self._config(target, "individual", seed, len(sources), 1, self.later["potential"])
+                    runs.append(PlannedRun("potential", config, sources=sources))
         if "bo-effectiveness" in self.stages:
             settings = self.later["bo-effectiveness"]
             for seed in self.seeds:
                 for task in self.tasks:
                     given = settings["bodies"] if settings["bodies"] != BEST else ()
-                    sources = () if given else tuple(tuple(self._evolved(task, strategy, s) for s in self.seeds)
+                    sources = () if given else tuple(tuple(evolved[task, strategy, s] for s in self.seeds)
                                                      for strategy in self.strategies)
                     pop = len(given or sources)
                     for approach, strategy, gens, teacher_samples in zip(BO_APPROACHES, ("no-bo", "parent"), (1, 2),
                                                                          (0, self.budget["evals"])):
                         config = self._config(task, strategy, seed, pop, gens, settings, " ".join(given),
                                               teacher_samples)
-                        runs.append(PlannedRun("bo-effectiveness", config, task, approach, sources))
+                        runs.append(PlannedRun("bo-effectiveness", config, approach, sources))
         return runs
 
     def _config(self, task, strategy, seed, pop=None, gens=None, stage=None, bodies="", teacher_samples=0):
         budget = self.budget | ({"pop": pop, "gens": gens, "evals": stage["evals"]} if stage else {})
         return RunConfig(task=task, strategy=strategy, seed=seed, bodies=bodies, teacher_samples=teacher_samples,
                          **budget)
-
-    @staticmethod
-    def _evolved(task, strategy, seed) -> Path:
-        """The folder of an evolution run (PlannedRun.folder)."""
-        return Path("evolution", task, strategy, f"seed{seed}")
 
     def as_dict(self) -> dict:
         """The settings as the campaign's folder keeps them (every default written out)."""
@@ -110,15 +109,13 @@ def targets(source: str) -> list[str]:
 class PlannedRun:
     stage: str
     config: RunConfig
-    task_label: str = ""             # the folder's task (potential: source-to-target); default config.task
-    approach: str = ""               # the folder's strategy (later stages); default config.strategy
-    sources: tuple = ()              # per fixed body: the evolution runs (folders) whose best it is
+    approach: str = ""               # the folder's strategy (bo-effectiveness); default config.strategy
+    sources: tuple = ()              # per fixed body (robot): the evolution runs (folders) whose best it is
 
     @property
     def folder(self) -> Path:
         """Its folder in the campaign's: <stage>/<task>/<strategy>/seed<k>."""
-        return Path(self.stage, self.task_label or self.config.task, self.approach or self.config.strategy,
-                    f"seed{self.config.seed}")
+        return Path(self.stage, self.config.task, self.approach or self.config.strategy, f"seed{self.config.seed}")
 
     @property
     def jobs(self) -> int:

@@ -3,7 +3,8 @@ vsr_evolution.campaign and the README's "Campaigns") on one pool of nodes: one a
 L learners and W simulation workers serve every run, and up to `in_flight` runs (each
 its manager and recorder) are in flight at once, so that the pool keeps busy while a
 run waits at its generation barrier. Each run's files (generations.csv, result.json,
-run.log, its bag, nodes.log) go to DIR/<stage>/<task>/<strategy>/seed<k>/; its
+run.log, its bag, nodes.log; finished.json once its bag is found whole) go to
+DIR/<stage>/<task>/<strategy>/seed<k>/; its
 generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
 A later stage's run starts once the evolution runs whose best bodies it learns on are
 finished (vsr_evolution.campaign says which).
@@ -53,6 +54,7 @@ from vsr_sim.body import to_text
 STATUS_PERIOD = 1.0          # seconds between progress updates (bar and topic)
 LINE_PERIOD = 30.0           # seconds between progress lines when the output is not a terminal
 HEARD = topics.latched(100)  # status and run messages of many managers at once: none lost to a depth of 1
+FINISHED = "finished.json"   # in a run's folder: its bag's files when the campaign found them whole
 
 
 class Failed(Exception):
@@ -69,7 +71,7 @@ class Flight:
     log: object
     ended: float | None = None           # when its manager exited 0
     restarts: int = 0
-    replayed: tuple[int, int] = (0, 0)  # jobs and episodes its bag gives back (a resumed run's)
+    replayed: int = 0                    # the episodes its bag gives back (a resumed run's)
     last: RunStatus | None = None
 
 
@@ -92,7 +94,7 @@ class Progress:
     def finish(self, flight: Flight, episodes: int) -> None:
         """Count a run that finished this session, and what it learned in it."""
         self.count(flight.planned, episodes)
-        self.session_episodes += episodes - flight.replayed[1]
+        self.session_episodes += episodes - flight.replayed
 
 
 def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
@@ -131,7 +133,11 @@ def settle(parser: argparse.ArgumentParser, options) -> tuple[Path, Campaign]:
 
 def finished(out: Path, planned: PlannedRun) -> int | None:
     """The episodes of a run whose files are written and whose bag is whole, None if it
-    is not finished; ValueError if its bag is another run's."""
+    is not finished; ValueError if its bag is another run's. A bag found whole once is
+    not read again while its files are unchanged (FINISHED says so): a paper-size run's
+    bag is 1.3 GB."""
+    if (out / "result.json").exists() and marked(out, planned):
+        return episodes_of(out)
     try:
         log = read_run(out / BAG, results="none")
         episodes = episodes_of(out)
@@ -139,7 +145,30 @@ def finished(out: Path, planned: PlannedRun) -> int | None:
         return None
     if log.config != planned.config:
         raise ValueError(f"{out / BAG} is the bag of another run ({log.config}), not of {planned.folder}")
-    return episodes if log.finished and (out / "result.json").exists() else None
+    if not (log.finished and (out / "result.json").exists()):
+        return None
+    mark(out, planned)
+    return episodes
+
+
+def bag_files(bag: Path) -> dict:
+    """The files of a bag, each with its size and modification time."""
+    return {path.name: [path.stat().st_size, path.stat().st_mtime_ns] for path in sorted(bag.iterdir())}
+
+
+def mark(out: Path, planned: PlannedRun) -> None:
+    """Say in the run's folder that its bag, as its files are now, is a finished bag of its run."""
+    (out / FINISHED).write_text(json.dumps({"config": planned.config.as_dict(), "bag": bag_files(out / BAG)},
+                                           indent=1) + "\n")
+
+
+def marked(out: Path, planned: PlannedRun) -> bool:
+    """True if the run's folder says its bag, as its files are now, is a finished bag of its run."""
+    try:
+        said = json.loads((out / FINISHED).read_text())
+        return said == {"config": planned.config.as_dict(), "bag": bag_files(out / BAG)}
+    except (OSError, ValueError):
+        return False
 
 
 def ready(planned: PlannedRun, done: set) -> bool:
@@ -257,7 +286,7 @@ class Pool:
             raise Failed(f"cannot take the bodies of {planned.folder} from its evolution runs: {error!r}") from None
         out = self.folder / planned.folder
         out.mkdir(parents=True, exist_ok=True)
-        bag, run_id, replayed = out / BAG, uuid.uuid4().hex, (0, 0)
+        bag, run_id, replayed = out / BAG, uuid.uuid4().hex, 0
         if bag.exists():
             try:
                 held = recovered_info(bag).topics
@@ -269,7 +298,7 @@ class Pool:
                     log = recovered(bag)
                     if log.config != planned.config:
                         raise Failed(f"{bag} is the bag of another run ({log.config}), not of {planned.folder}")
-                    run_id, replayed = log.run, (len(log.learned), len(log.learned) * planned.config.evals)
+                    run_id, replayed = log.run, len(log.learned) * planned.config.evals
             except Failed:
                 raise
             except Exception as error:        # whatever the reader says of a broken bag, said as such
@@ -318,6 +347,7 @@ class Pool:
                     if self.tend(flight, announced):
                         del flights[flight.run_id]
                         flight.log.close()
+                        mark(self.folder / flight.planned.folder, flight.planned)
                         progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
                         tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
                 self.keep_archive()
@@ -398,7 +428,7 @@ class Pool:
         jobs = progress.jobs_finished + sum(f.last.jobs_done for f in flights if f.last)
         episodes = progress.episodes_finished + sum(f.last.episodes for f in flights if f.last)
         # Learned this session: not what the bags of resumed runs gave back.
-        learned = sum(max(f.last.episodes - f.replayed[1], 0) for f in flights if f.last)
+        learned = sum(max(f.last.episodes - f.replayed, 0) for f in flights if f.last)
         learned += progress.session_episodes
         return CampaignStatus(campaign=str(self.folder.resolve()), runs_done=progress.runs_done,
                               runs_in_flight=len(progress.flights), runs_total=runs_total, jobs_done=jobs,

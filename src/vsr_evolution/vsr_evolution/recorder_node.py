@@ -71,6 +71,9 @@ class Recorder(Node):
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
         try:
+            fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
+            if fields and fields[0] != self.only:
+                return      # another run's (a campaign's recorders hear every run in flight): not even decoded
             msg = deserialize_message(data, self.kinds[topic])
             signed = self.trust.key.verify(msg)
         except Exception as error:                  # bytes that are no such message
@@ -80,13 +83,9 @@ class Recorder(Node):
             self.trust.reject(f"not recorded: a message on {topic} not signed with the key")
             return
         try:
-            fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
-            if not fields or fields[0] == self.only:
-                self.check(topic, msg)
+            self.check(topic, msg)
         except ValueError as error:
             self.trust.reject(f"not recorded: a message on {topic}: {error}")
-            return
-        if fields and fields[0] != self.only:
             return
         if topic not in self.added:                 # in the bag from its first message, with the QoS it came by
             type_name, qos = topics.RECORDED[topic]

@@ -6,13 +6,14 @@ takes plain records, which vsr-analyze reads from the runs' bags, and writes tab
 figures and the markdown of summary.md's sections.
 """
 from dataclasses import dataclass
+from itertools import combinations
 from pathlib import Path
 
 import numpy as np
-
 from matplotlib.ticker import MaxNLocator
+from scipy.stats import false_discovery_control, kruskal, mannwhitneyu
 
-from vsr_evolution.analysis import _colours, _name, _save, plt
+from vsr_evolution.analysis import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, plt
 from vsr_evolution.records import write_csv
 from vsr_sim.tasks import TASKS
 
@@ -42,6 +43,9 @@ class Learning:
 METHODS = ("No-BO", "IL", "SL")
 POTENTIAL_FIELDS = ("source", "target", "strategy", "seed", "q_star", "evolved_q_star")
 CURVE_FIELDS = ("task", "method", "iteration", "median", "q1", "q3", "bodies")
+KRUSKAL_FIELDS = ("source", "target", "strategies", "runs", "H", "p", "note")
+PAIR_FIELDS = ("task", "iteration", "method_a", "method_b", "n_a", "n_b", "U", "p", "p_adjusted", "significant",
+               "note")
 
 
 def _order(tasks) -> list[str]:
@@ -50,11 +54,10 @@ def _order(tasks) -> list[str]:
 
 def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
     """potential.csv, potential.png (a panel per target task: a box per source task and
-    strategy) and the summary's section: median q* per strategy and target, by source."""
+    strategy) and the summary's section: median q* per strategy and target, by source
+    (of at least one run)."""
     runs = sorted(runs, key=lambda r: (r.source, r.target, r.strategy, r.seed))
     paths = [write_csv(out / "potential.csv", POTENTIAL_FIELDS, [vars(r) for r in runs])]
-    if not runs:
-        return paths, ""
     sources, targets = _order(r.source for r in runs), _order(r.target for r in runs)
     strategies = sorted({r.strategy for r in runs})
     colours = _colours(strategies)
@@ -78,22 +81,59 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
         ax.set(title=f"re-learned on {target}", ylabel="q*")
         ax.legend(fontsize="small", ncol=3)
     paths.append(_save(fig, out / "potential.png"))
+    tests = [_kruskal([r for r in runs if (r.source, r.target) == (source, target)], source, target)
+             for source in sources for target in targets]
+    tests = [row for row in tests if row]
+    paths.append(write_csv(out / "potential_tests.csv", KRUSKAL_FIELDS, tests))
     lines = ["## Potential and transfer", "",
              "The best body of each evolution run, its brain re-learned by IL from a random start. Median "
-             "q* re-learned (runs), and in brackets the median q* of the same runs' co-evolution.", ""]
+             "q* re-learned (runs), and in brackets the median q* of the same runs' co-evolution. Below each "
+             f"table: a Kruskal-Wallis test of the re-learned q* across the strategies with at least {MIN_RUNS} "
+             "runs, per task (potential_tests.csv).", ""]
     for source in sources:
         lines += [f"Bodies evolved on {source}:", "", "| strategy | " + " | ".join(f"on {t}" for t in targets) + " |",
                   "| --- |" + " --- |" * len(targets)]
         for strategy in strategies:
-            cells = []
-            for target in targets:
-                mine = [r for r in runs if (r.source, r.target, r.strategy) == (source, target, strategy)]
-                cells.append(f"{np.median([r.q_star for r in mine]):.2f} ({len(mine)})"
-                             + (f" [{np.median([r.evolved_q_star for r in mine]):.2f}]" if target == source else "")
-                             if mine else "")
+            cells = [_cell([r for r in runs if (r.source, r.target, r.strategy) == (source, target, strategy)],
+                           target == source) for target in targets]
             lines.append(f"| {_name(strategy)} | " + " | ".join(cells) + " |")
+        own = [r for r in runs if r.source == r.target == source]
+        below = sum(r.q_star < r.evolved_q_star for r in own)
+        lines += [""] + [f"- on {row['target']}: " + (f"H = {row['H']:.3g}, p = {row['p']:.3g} ({row['strategies']} "
+                                                     f"strategies, {row['runs']} runs)" if row["p"] is not None
+                                                     else row["note"]) for row in tests if row["source"] == source]
+        if own:
+            lines.append(f"- on {source}, its own task: re-learned below its co-evolution's q* in {below} of "
+                         f"{len(own)} runs")
         lines.append("")
     return paths, "\n".join(lines)
+
+
+def _kruskal(runs: list[Relearned], source: str, target: str) -> dict | None:
+    """The Kruskal-Wallis row of the re-learned q* of one source and target across the
+    strategies with at least MIN_RUNS runs (None if there are no runs)."""
+    if not runs:
+        return None
+    groups = [[r.q_star for r in runs if r.strategy == strategy] for strategy in sorted({r.strategy for r in runs})]
+    groups = [group for group in groups if len(group) >= MIN_RUNS]
+    row = dict(source=source, target=target, strategies=len(groups), runs=sum(map(len, groups)), H=None, p=None,
+               note="")
+    if len(groups) < 2:
+        row["note"] = f"fewer than 2 strategies with {MIN_RUNS} runs: not tested"
+    elif len({q for group in groups for q in group}) == 1:
+        row["note"] = "every q* is the same: nothing to test"
+    else:
+        result = kruskal(*groups)
+        row.update(H=float(result.statistic), p=float(result.pvalue))
+    return row
+
+
+def _cell(runs: list[Relearned], own_task: bool) -> str:
+    """'median q* (runs)', and on the bodies' own task ' [their co-evolution's median q*]'."""
+    if not runs:
+        return ""
+    evolved = f" [{np.median([r.evolved_q_star for r in runs]):.2f}]" if own_task else ""
+    return f"{np.median([r.q_star for r in runs]):.2f} ({len(runs)}){evolved}"
 
 
 def best_so_far(learning: list[Learning]) -> np.ndarray:
@@ -108,8 +148,9 @@ def best_so_far(learning: list[Learning]) -> np.ndarray:
 
 def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[list[Path], str]:
     """bo_effectiveness.csv (median and quartiles of the best q so far per iteration),
-    bo_effectiveness_<task>.png, and the summary's section. `budget` is the evolution
-    stage's evals, marked in the figure: the samples SL takes its L_0 from."""
+    bo_effectiveness_<task>.png, and the summary's section (of at least one body).
+    `budget` is the evolution stage's evals, marked in the figure: the samples SL takes
+    its L_0 from."""
     rows, paths = [], []
     tasks = _order(b.task for b in learning)
     colours = dict(zip(METHODS, ("grey", "black", "tab:red")))
@@ -132,12 +173,14 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
         ax.legend(fontsize="small")
         paths.append(_save(fig, out / f"bo_effectiveness_{task}.png"))
     paths.insert(0, write_csv(out / "bo_effectiveness.csv", CURVE_FIELDS, rows))
-    if not learning:
-        return paths, ""
+    tests = [row for task in tasks for row in _pairs([b for b in learning if b.task == task], task, budget)]
+    paths.insert(1, write_csv(out / "bo_effectiveness_tests.csv", PAIR_FIELDS, tests))
     lines = ["## BO effectiveness", "",
              f"Fixed bodies, learned by No-BO (random samples), IL (BO from one random sample) and SL (BO from the "
              f"best n0 of the first {budget} samples of IL on the same body). Median best q so far over the bodies "
-             f"and seeds (n), after {budget} samples and at the end.", ""]
+             f"and seeds (n), after {budget} samples and at the end; below each table, the pairs of methods that "
+             f"differ there (two-sided Mann-Whitney U of the best q so far, Benjamini-Hochberg per task, alpha = "
+             f"{ALPHA}; bo_effectiveness_tests.csv).", ""]
     for task in tasks:
         lines += [f"{task}:", "", f"| method | n | after {budget} | at the end (iteration) |",
                   "| --- | --- | --- | --- |"]
@@ -147,5 +190,45 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
                 early = next((f"{row['median']:.2f}" for row in mine if row["iteration"] == budget), "")
                 lines.append(f"| {method} | {mine[-1]['bodies']} | {early} | {mine[-1]['median']:.2f} "
                              f"({mine[-1]['iteration']}) |")
+        median = {(row["method"], row["iteration"]): row["median"] for row in rows if row["task"] == task}
+        mine = [t for t in tests if t["task"] == task]
+        lines.append("")
+        for t in mine:
+            if t["significant"]:
+                hi, lo = sorted((t["method_a"], t["method_b"]), key=lambda m: -median[m, t["iteration"]])
+                lines.append(f"- after {t['iteration']}: {hi} > {lo} (U = {t['U']:g}, p = {t['p']:.3g}, "
+                             f"adjusted p = {t['p_adjusted']:.3g})")
+        if not mine:
+            lines.append("- one method only: nothing to compare")
+        elif not any(t["p"] is not None for t in mine):
+            lines.append(f"- not tested: {TOO_FEW}")
+        elif not any(t["significant"] for t in mine):
+            lines.append("- no pair differs significantly")
         lines.append("")
     return paths, "\n".join(lines)
+
+
+def _pairs(learning: list[Learning], task: str, budget: int) -> list[dict]:
+    """Two-sided Mann-Whitney U of the best q so far of every pair of methods of a task,
+    after `budget` samples and at the end, Benjamini-Hochberg over the task's tests."""
+    curves = {method: best_so_far(mine) for method in METHODS
+              if (mine := [b for b in learning if b.method == method])}
+    end = max(curve.shape[1] for curve in curves.values())
+    rows = []
+    for iteration in sorted({min(budget, end), end}):
+        for a, b in combinations(curves, 2):
+            x, y = (curves[m][:, iteration - 1] if iteration <= curves[m].shape[1] else np.array([]) for m in (a, b))
+            x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+            row = dict(task=task, iteration=iteration, method_a=a, method_b=b, n_a=len(x), n_b=len(y), U=None,
+                       p=None, p_adjusted=None, significant=None, note="")
+            if min(len(x), len(y)) < MIN_RUNS:
+                row["note"] = TOO_FEW
+            else:
+                result = mannwhitneyu(x, y, alternative="two-sided")
+                row.update(U=float(result.statistic), p=float(result.pvalue))
+            rows.append(row)
+    tested = [row for row in rows if row["p"] is not None]
+    if tested:
+        for row, adjusted in zip(tested, false_discovery_control([row["p"] for row in tested], method="bh")):
+            row.update(p_adjusted=float(adjusted), significant=bool(adjusted < ALPHA))
+    return rows

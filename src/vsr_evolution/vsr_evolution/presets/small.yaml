@@ -2,7 +2,7 @@
 # approaches on Simple, 5 seeds each (with 5 runs each, a Mann-Whitney U test of two
 # approaches can reach p = 0.008), 8 robots x 5 generations x 5 episodes a run
 # (200 episodes, 45 runs, 9,000 episodes); then each run's best body re-learned with 10
-# samples on Simple, Steps and Carry (135 runs, 1,350 episodes); then each approach's
+# samples on Simple, Steps and Carry (15 runs of 9 bodies, 1,350 episodes); then each approach's
 # best body learned with 15 samples by No-BO, IL and SL (10 runs, 2,025 episodes).
 # README, "Campaigns", says why.
 tasks: [simple]

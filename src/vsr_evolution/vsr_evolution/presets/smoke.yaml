@@ -1,5 +1,5 @@
 # About a minute: every stage at a tiny budget, two runs at once; the tests' campaign
-# (2 evolution runs; 6 potential runs, each best body on Steps, Simple and Carry; 2
+# (2 evolution runs; 3 potential runs, the 2 best bodies on Steps, Simple and Carry; 2
 # bo-effectiveness runs on the 2 best bodies).
 tasks: [steps]
 strategies: [no-bo, best-one]
