@@ -19,11 +19,11 @@ keep busy, the campaign's rate cannot be much above it whatever its scheduling.
 """
 import os
 import statistics
-from collections import Counter
 import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 import rclpy

@@ -229,7 +229,8 @@ def test_the_later_stages_tables_figures_and_sections(tmp_path):
 def test_the_later_stages_tests(tmp_path):
     """Kruskal-Wallis of the re-learned q* across strategies per source and target, and
     Mann-Whitney U of the methods' best q so far after the budget and at the end (BH per
-    task): computed on the right groups, said in the summary, untestable cases named."""
+    task and iteration): computed on the right groups, said in the summary, untestable
+    cases named."""
     low, high = [2.0, 3.0, 7.0], [12.0, 13.0, 17.0]
     relearned = [Relearned("simple", "simple", strategy, seed, q, 20.0)
                  for strategy, values in (("parent", low), ("best-many", high)) for seed, q in enumerate(values)]

@@ -107,32 +107,37 @@ def _by_strategy(runs) -> dict[str, list[RunSummary]]:
 
 
 def _test_rows(by_task) -> list[dict]:
-    """Two-sided Mann-Whitney U of q* for every pair of strategies of a task, BH per task.
-
-    A pair is tested only if both strategies have at least MIN_RUNS runs: scipy would test
-    1 against n, but its p can then never fall below 2 / (n + 1), so the row would only
-    look like evidence. Such pairs get note "too few runs", no U or p, and stay out of
-    the task's BH family. Ties, even all values identical, are left to scipy (p = 1).
-    """
+    """Two-sided Mann-Whitney U of q* for every pair of strategies of a task, BH per task."""
     rows = []
     for task, by_strategy in by_task.items():
         groups = {s: np.array([r.q_star for r in rs], dtype=float) for s, rs in by_strategy.items()}
-        task_rows = []
-        for a, b in combinations(groups, 2):
-            row = dict(task=task, strategy_a=a, strategy_b=b, n_a=len(groups[a]),
-                       n_b=len(groups[b]), U=None, p=None, p_adjusted=None, significant=None,
-                       note="")
-            if min(row["n_a"], row["n_b"]) < MIN_RUNS:
-                row["note"] = TOO_FEW
-            else:
-                result = mannwhitneyu(groups[a], groups[b], alternative="two-sided")
-                row.update(U=float(result.statistic), p=float(result.pvalue))
-            task_rows.append(row)
-        tested = [row for row in task_rows if row["p"] is not None]
-        adjusted = false_discovery_control([row["p"] for row in tested], method="bh")
-        for row, p_adjusted in zip(tested, adjusted):
+        rows += [dict(task=task, strategy_a=row.pop("a"), strategy_b=row.pop("b")) | row for row in pairwise(groups)]
+    return rows
+
+
+def pairwise(groups: dict) -> list[dict]:
+    """Two-sided Mann-Whitney U of every pair of `groups` (name: values), Benjamini-Hochberg
+    over the pairs tested: rows of a, b, n_a, n_b, U, p, p_adjusted, significant, note.
+
+    A pair is tested only if both groups have at least MIN_RUNS values: scipy would test
+    1 against n, but its p can then never fall below 2 / (n + 1), so the row would only
+    look like evidence. Such pairs get note "too few runs", no U or p, and stay out of
+    the BH family. Ties, even all values identical, are left to scipy (p = 1).
+    """
+    rows = []
+    for a, b in combinations(groups, 2):
+        row = dict(a=a, b=b, n_a=len(groups[a]), n_b=len(groups[b]), U=None, p=None, p_adjusted=None,
+                   significant=None, note="")
+        if min(row["n_a"], row["n_b"]) < MIN_RUNS:
+            row["note"] = TOO_FEW
+        else:
+            result = mannwhitneyu(groups[a], groups[b], alternative="two-sided")
+            row.update(U=float(result.statistic), p=float(result.pvalue))
+        rows.append(row)
+    tested = [row for row in rows if row["p"] is not None]
+    if tested:
+        for row, p_adjusted in zip(tested, false_discovery_control([row["p"] for row in tested], method="bh")):
             row.update(p_adjusted=float(p_adjusted), significant=bool(p_adjusted < ALPHA))
-        rows += task_rows
     return rows
 
 

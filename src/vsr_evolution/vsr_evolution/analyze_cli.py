@@ -63,7 +63,8 @@ def finished_runs(folder: Path, plan: list[PlannedRun], stage: str, results: str
 def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Path], str]:
     """The tables, figures and summary sections of a campaign's later stages; `evolved`
     gives the q* of each evolution run by its folder."""
-    plan = read(folder / FILE).runs()
+    campaign = read(folder / FILE)
+    plan = campaign.runs()
     source = {p.folder: p.config for p in plan if p.stage == "evolution"}    # robot i's: its sources[i]
     relearned = [Relearned(source[of].task, log.config.task, source[of].strategy, log.config.seed,
                            log.results[0, robot].fitness, evolved.get(str(of), math.nan))
@@ -75,7 +76,7 @@ def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Pat
                 for robot in range(log.config.pop)]
     paths, text = stage_analysis.potential(relearned, out) if relearned else ([], "")
     if learning:
-        more, section = stage_analysis.bo_effectiveness(learning, read(folder / FILE).budget["evals"], out)
+        more, section = stage_analysis.bo_effectiveness(learning, campaign.budget["evals"], out)
         paths, text = paths + more, text + "\n" + section
     return paths, text
 

@@ -6,14 +6,13 @@ takes plain records, which vsr-analyze reads from the runs' bags, and writes tab
 figures and the markdown of summary.md's sections.
 """
 from dataclasses import dataclass
-from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 from matplotlib.ticker import MaxNLocator
-from scipy.stats import false_discovery_control, kruskal, mannwhitneyu
+from scipy.stats import kruskal
 
-from vsr_evolution.analysis import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, plt
+from vsr_evolution.analysis import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, pairwise, plt
 from vsr_evolution.records import write_csv
 from vsr_sim.tasks import TASKS
 
@@ -97,14 +96,11 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
             cells = [_cell([r for r in runs if (r.source, r.target, r.strategy) == (source, target, strategy)],
                            target == source) for target in targets]
             lines.append(f"| {_name(strategy)} | " + " | ".join(cells) + " |")
+        lines += [""] + [f"- on {row['target']}: " + _said(row) for row in tests if row["source"] == source]
         own = [r for r in runs if r.source == r.target == source]
-        below = sum(r.q_star < r.evolved_q_star for r in own)
-        lines += [""] + [f"- on {row['target']}: " + (f"H = {row['H']:.3g}, p = {row['p']:.3g} ({row['strategies']} "
-                                                     f"strategies, {row['runs']} runs)" if row["p"] is not None
-                                                     else row["note"]) for row in tests if row["source"] == source]
         if own:
-            lines.append(f"- on {source}, its own task: re-learned below its co-evolution's q* in {below} of "
-                         f"{len(own)} runs")
+            lines.append(f"- on {source}, its own task: re-learned below its co-evolution's q* in "
+                         f"{sum(r.q_star < r.evolved_q_star for r in own)} of {len(own)} runs")
         lines.append("")
     return paths, "\n".join(lines)
 
@@ -126,6 +122,13 @@ def _kruskal(runs: list[Relearned], source: str, target: str) -> dict | None:
         result = kruskal(*groups)
         row.update(H=float(result.statistic), p=float(result.pvalue))
     return row
+
+
+def _said(row: dict) -> str:
+    """A Kruskal-Wallis row in words."""
+    if row["p"] is None:
+        return row["note"]
+    return f"H = {row['H']:.3g}, p = {row['p']:.3g} ({row['strategies']} strategies, {row['runs']} runs)"
 
 
 def _cell(runs: list[Relearned], own_task: bool) -> str:
@@ -179,8 +182,8 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
              f"Fixed bodies, learned by No-BO (random samples), IL (BO from one random sample) and SL (BO from the "
              f"best n0 of the first {budget} samples of IL on the same body). Median best q so far over the bodies "
              f"and seeds (n), after {budget} samples and at the end; below each table, the pairs of methods that "
-             f"differ there (two-sided Mann-Whitney U of the best q so far, Benjamini-Hochberg per task, alpha = "
-             f"{ALPHA}; bo_effectiveness_tests.csv).", ""]
+             f"differ there (two-sided Mann-Whitney U of the best q so far, Benjamini-Hochberg per task and "
+             f"iteration, alpha = {ALPHA}; bo_effectiveness_tests.csv).", ""]
     for task in tasks:
         lines += [f"{task}:", "", f"| method | n | after {budget} | at the end (iteration) |",
                   "| --- | --- | --- | --- |"]
@@ -209,26 +212,14 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
 
 
 def _pairs(learning: list[Learning], task: str, budget: int) -> list[dict]:
-    """Two-sided Mann-Whitney U of the best q so far of every pair of methods of a task,
-    after `budget` samples and at the end, Benjamini-Hochberg over the task's tests."""
+    """The methods' pairwise tests of a task's best q so far, after `budget` samples and at
+    the end (vsr_evolution.analysis.pairwise, BH per task and iteration)."""
     curves = {method: best_so_far(mine) for method in METHODS
               if (mine := [b for b in learning if b.method == method])}
     end = max(curve.shape[1] for curve in curves.values())
     rows = []
     for iteration in sorted({min(budget, end), end}):
-        for a, b in combinations(curves, 2):
-            x, y = (curves[m][:, iteration - 1] if iteration <= curves[m].shape[1] else np.array([]) for m in (a, b))
-            x, y = x[~np.isnan(x)], y[~np.isnan(y)]
-            row = dict(task=task, iteration=iteration, method_a=a, method_b=b, n_a=len(x), n_b=len(y), U=None,
-                       p=None, p_adjusted=None, significant=None, note="")
-            if min(len(x), len(y)) < MIN_RUNS:
-                row["note"] = TOO_FEW
-            else:
-                result = mannwhitneyu(x, y, alternative="two-sided")
-                row.update(U=float(result.statistic), p=float(result.pvalue))
-            rows.append(row)
-    tested = [row for row in rows if row["p"] is not None]
-    if tested:
-        for row, adjusted in zip(tested, false_discovery_control([row["p"] for row in tested], method="bh")):
-            row.update(p_adjusted=float(adjusted), significant=bool(adjusted < ALPHA))
+        at = {m: curve[:, iteration - 1] for m, curve in curves.items() if iteration <= curve.shape[1]}
+        rows += [dict(task=task, iteration=iteration, method_a=row.pop("a"), method_b=row.pop("b")) | row
+                 for row in pairwise({m: values[~np.isnan(values)] for m, values in at.items()})]
     return rows
