@@ -6,10 +6,16 @@ own process). Its rate is taken from its /vsr/campaign progress between the firs
 finished job and the end, so the pool's start-up is not in it; results are not verified
 again (--verify 0), so every worker episode is a learning one. The single-process rate
 is the same runs evolved in this process, one after another (vsr-evolve's loop). They
-alternate (process, campaign, process, campaign, ...) so a drift of the machine's speed
-falls on both. A run waits at each generation's barrier for its slowest robot: only
-other runs' jobs keep the workers busy then. Prints `campaign_over_pool: X` last: the
-median campaign rate over 2 x the median single-process rate (goal >= 0.97).
+alternate (one process, two processes, campaign, one process, ...) so a drift of the
+machine's speed falls on all. A run waits at each generation's barrier for its slowest
+robot: only other runs' jobs keep the workers busy then. Prints `campaign_over_pool: X`
+last: the median campaign rate over 2 x the median single-process rate (goal >= 0.97).
+
+What the machine allows: two processes, each evolving the same runs as the one process,
+started at once with nothing between them (no messages, no other process).
+`two_processes_over_pool` is their summed rate over 2 x the one process's rate: the most
+any pool of 2 workers can reach on this machine, since a campaign does all their work and
+more. `campaign_over_two_processes` is the campaign's rate over their summed rate.
 
 Where the CPU goes: the CPU time of every process of the campaign (read from /proc while
 it runs, by executable; its pool's start-up included, its analysis not), per episode
@@ -17,6 +23,7 @@ learned, against the single process's CPU per episode (its episodes, BO and GA).
 `cpu_over_one_process` is the single process's over the campaign's: on 2 cores that both
 keep busy, the campaign's rate cannot be much above it whatever its scheduling.
 """
+import multiprocessing
 import os
 import statistics
 import subprocess
@@ -36,7 +43,7 @@ from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import ENV, new_key
 
-WORKERS, ROUNDS = 2, 2
+WORKERS, ROUNDS = 2, 3
 CAMPAIGN = {"tasks": ["steps"], "strategies": ["no-bo", "individual", "best-one"], "seeds": [1, 2],
             "budget": {"pop": 3, "gens": 2, "evals": 3, "n0": 1}, "stages": ["evolution"], "in_flight": 3}
 
@@ -49,6 +56,25 @@ def single_process() -> tuple[float, float]:
         run = evolve(planned.config, lambda jobs: [run_job(job) for job in jobs])
         episodes += run.generations[-1].episodes
     return episodes / (time.perf_counter() - started), (time.process_time() - cpu) / episodes
+
+
+def _at_once(barrier, results) -> None:
+    barrier.wait()
+    results.put(single_process()[0])
+
+
+def two_processes() -> float:
+    """The summed episodes per second of two processes that each evolve the campaign's
+    runs as `single_process` does, started at once."""
+    context = multiprocessing.get_context("spawn")
+    barrier, results = context.Barrier(2), context.Queue()
+    processes = [context.Process(target=_at_once, args=(barrier, results)) for _ in range(2)]
+    for process in processes:
+        process.start()
+    rates = [results.get() for _ in processes]
+    for process in processes:
+        process.join()
+    return sum(rates)
 
 
 TICK = os.sysconf("SC_CLK_TCK")
@@ -103,7 +129,7 @@ def pooled(folder: Path) -> tuple[float, Counter, int]:
 
 def main() -> None:
     rclpy.init()
-    single, pool, single_cpu, pool_cpu = [], [], [], []
+    single, pair, pool, single_cpu, pool_cpu = [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         os.environ[ENV] = str(new_key(Path(tmp) / "key"))
         for k in range(ROUNDS):
@@ -111,6 +137,8 @@ def main() -> None:
             single.append(rate)
             single_cpu.append(cpu)
             print(f"round {k + 1}: one process {rate:.2f} episodes/s, {cpu:.3f} s of CPU an episode", flush=True)
+            pair.append(two_processes())
+            print(f"round {k + 1}: two processes at once {pair[-1]:.2f} episodes/s in all", flush=True)
             (Path(tmp) / f"round{k}").mkdir()
             rate, by_kind, episodes = pooled(Path(tmp) / f"round{k}" / "campaign")
             pool.append(rate)
@@ -119,10 +147,12 @@ def main() -> None:
                   f"an episode in all (" + ", ".join(f"{kind} {seconds / episodes:.3f}"
                                                      for kind, seconds in by_kind.most_common()) + ")", flush=True)
     rclpy.try_shutdown()
-    one, campaign = statistics.median(single), statistics.median(pool)
-    print(f"median: one process {one:.2f}, campaign {campaign:.2f} episodes/s ({len(parse(CAMPAIGN, 'bench').runs())} "
-          f"runs, {CAMPAIGN['in_flight']} in flight, {WORKERS} workers)")
+    one, two, campaign = statistics.median(single), statistics.median(pair), statistics.median(pool)
+    print(f"median: one process {one:.2f}, two processes {two:.2f}, campaign {campaign:.2f} episodes/s "
+          f"({len(parse(CAMPAIGN, 'bench').runs())} runs, {CAMPAIGN['in_flight']} in flight, {WORKERS} workers)")
     print(f"cpu_over_one_process: {statistics.median(single_cpu) / statistics.median(pool_cpu):.2f}")
+    print(f"two_processes_over_pool: {two / (WORKERS * one):.2f}")
+    print(f"campaign_over_two_processes: {campaign / two:.2f}")
     print(f"campaign_over_pool: {campaign / (WORKERS * one):.2f}")
 
 

@@ -182,6 +182,15 @@ def test_an_out_that_is_a_file_or_an_unreadable_key_starts_nothing(tmp_path, cap
     assert code == 2 and "cannot read a deployment key" in said and not (tmp_path / "new").exists()
 
 
+def test_folders_the_plan_does_not_name_are_strays(tmp_path):
+    runs = SMOKE.runs()
+    for folder in [runs[0].folder, runs[-1].folder, "potential/steps/no-bo/seed1", "evolution/steps/x/seed9"]:
+        (tmp_path / folder / campaign_cli.BAG).mkdir(parents=True)
+    (tmp_path / "analysis" / "a" / "b" / "seed1").mkdir(parents=True)          # no bag: not a run
+    assert campaign_cli.strays(tmp_path, runs) == [tmp_path / "evolution/steps/x/seed9",
+                                                   tmp_path / "potential/steps/no-bo/seed1"]
+
+
 def test_a_campaign_file_reads_numbers_as_ros_does(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(GOOD | {"budget": {}}).replace("budget: {}", "budget: {il_sigma: 1e-3}"))
@@ -230,8 +239,10 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     """All three stages, two runs at once, on one pool of 1 learner and 2 workers. SIGKILL
     once the evolution stage is done and a later stage's run is in flight; --resume keeps
     the finished runs as they are and ends with vsr-evolve's files, and the analysis of
-    every stage. A watcher hears the campaign's progress on /vsr/campaign, signed. A
-    finished run's bag is read again only once its files change."""
+    every stage, though its learner and a worker are killed while it learns (the campaign
+    starts them again, and the managers take the new learner for new). A watcher hears
+    the campaign's progress on /vsr/campaign, signed. A finished run's bag is read again
+    only once its files change."""
     node = rclpy.create_node("watcher", context=ros_context)
     heard = []
     node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
@@ -258,14 +269,30 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
         executor.spin_once(timeout_sec=0.1)
     assert processes_on_domain(ros_domain) == {}
     assert max(msg.runs_in_flight for msg in heard) == 2
-    resumed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"])
+    def joined() -> int:
+        """The learners the runs' managers heard join, in this session and the first."""
+        return sum(log.read_text().count(" joined") for log in folder.glob("*/*/*/seed*/nodes.log"))
+    resumed, before, killed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"]), \
+        joined(), []
     while resumed.poll() is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.1)
+        if not killed and joined() > before:        # a manager with jobs to give knows the learner
+            nodes = processes_on_domain(ros_domain)
+            killed = [pid for pid, command in sorted(nodes.items()) if "vsr-learner" in command][:1] + \
+                [pid for pid, command in sorted(nodes.items()) if "vsr-worker" in command][:1]
+            for pid in killed:
+                os.kill(pid, signal.SIGKILL)
     assert resumed.wait(timeout=60) == 0, output(resumed) + (folder / "nodes.log").read_text()
+    assert len(killed) == 2
     for _ in range(20):                             # the last status, if it is still on its way
         executor.spin_once(timeout_sec=0.05)
     said = output(resumed)
     done = int(re.search(rf"campaign {folder}: 7 runs, (\d+) finished, \d+ to run", said).group(1))
+    assert "learner 0 ended (exit -9); starting another (1 of 5)" in said and \
+        re.search(r"worker \d ended \(exit -9\); starting another \(1 of 5\)", said), said
+    managers = "".join((folder / run.folder / "nodes.log").read_text() for run in runs
+                       if (folder / run.folder / "nodes.log").exists())
+    assert re.search(r"learner \S+ started again; \d+ of its jobs go to others", managers), managers
     assert 2 <= done < 7 and [path.stat().st_mtime_ns for path in evolved] == kept
     assert going                                    # each went on from its bag, in a second file of it (or,
     for run in going:                               # killed before its run was in its bag, started afresh)

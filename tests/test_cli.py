@@ -2,6 +2,7 @@
 import os
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -21,8 +22,10 @@ def run(*args, ok=True):
 @pytest.mark.slow
 def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
     outputs = []
-    for name, jobs in (("a", "1"), ("c", "2")):
-        result = run("vsr-evolve", *RUN, "--out", str(tmp_path / name), "--jobs", jobs)
+    with ThreadPoolExecutor(2) as pool:                 # side by side, to save time
+        results = list(pool.map(lambda name, jobs: run("vsr-evolve", *RUN, "--out", str(tmp_path / name),
+                                                       "--jobs", jobs), "ac", "12"))
+    for name, result in zip("ac", results):
         assert "generation 2/2: best q" in result.stdout and "ETA" in result.stdout
         outputs.append([(tmp_path / name / f).read_bytes() for f in ("generations.csv", "result.json")])
     assert outputs[0] == outputs[1]

@@ -87,15 +87,17 @@ def test_only_signed_heartbeats_of_valid_names_are_heard(ros_context):
     assert servers.alive() == {"/good/learn"}
 
 
-def test_a_replayed_heartbeat_keeps_no_node_alive(ros_context):
+def test_a_replayed_heartbeat_keeps_no_node_alive_and_a_new_boot_is_a_restart(ros_context):
     node = rclpy.create_node("replays", context=ros_context)
     servers = Servers(node, Trust(node, key()), TOPIC)
     servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=1))
     servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=2))
+    assert servers.restarted() == set()
     for replay in (Heartbeat(server="/a/learn", boot=7, sequence=2), Heartbeat(server="/a/learn", boot=7, sequence=1)):
         with pytest.raises(ValueError, match="heard before"):
             servers._heard(replay)
     servers._heard(Heartbeat(server="/a/learn", boot=8, sequence=1))          # the node started again
+    assert servers.restarted() == {"/a/learn"} and servers.restarted() == set()     # told once
     with pytest.raises(ValueError, match="heard before"):
         servers._heard(Heartbeat(server="/a/learn", boot=7, sequence=3))      # its old life, replayed
     assert servers.alive() == {"/a/learn"}

@@ -83,6 +83,23 @@ def test_string_parameters_are_quoted_for_ros():
     assert parameter("catch_per_episode", True) == ["-p", "catch_per_episode:=true"]
 
 
+def test_a_shared_node_that_ends_starts_again_until_it_ended_too_often():
+    from vsr_evolution.launch_cli import RESTARTS, DiedTooOften, Shared
+    shared = Shared(subprocess.Popen, {"worker 0": ["sleep", "60"], "the archive": ["false"]})
+    said = []
+    try:
+        for restart in range(1, RESTARTS + 1):
+            shared.processes["the archive"].wait()
+            shared.keep(said.append)
+            assert said[-1] == f"the archive ended (exit 1); starting another ({restart} of {RESTARTS})"
+        shared.processes["the archive"].wait()
+        with pytest.raises(DiedTooOften, match=f"the archive died {RESTARTS + 1} times"):
+            shared.keep(said.append)
+        assert len(said) == RESTARTS and shared.processes["worker 0"].poll() is None     # the live one is kept
+    finally:
+        shared.processes["worker 0"].kill()
+
+
 def test_params_files_read_numbers_as_ros_does(tmp_path):
     from vsr_evolution.settings import read_params_file
     params = tmp_path / "run.yaml"

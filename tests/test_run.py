@@ -148,11 +148,17 @@ def outcome(run):
             run.best.X.tobytes(), run.best.q.tobytes(), run.best_body.tobytes())
 
 
+def evolved_in_reverse():
+    """SMALL's outcome with each generation's jobs learned last to first."""
+    return outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs[::-1]]))
+
+
 @pytest.mark.slow
 def test_real_run_is_identical_in_reversed_order_and_in_a_process_pool():
-    reference = outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs]))
-    reversed_order = outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs[::-1]]))
     with multiprocessing.get_context("spawn").Pool(2) as pool:
+        reversed_order = pool.apply_async(evolved_in_reverse)         # in another process, side by side
+        reference = outcome(evolve(SMALL, lambda jobs: [run_job(j) for j in jobs]))
+        reversed_order = reversed_order.get(timeout=900)
         pooled = outcome(evolve(SMALL, lambda jobs: pool.map(run_job, jobs)))
     assert reference == reversed_order == pooled
 

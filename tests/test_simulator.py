@@ -18,6 +18,7 @@ from vsr_sim.tasks import TASKS
 ROOT = Path(__file__).resolve().parents[1]
 BUILDS = {name: ROOT / ".venv" / "evogym" / name for name in ("upstream", "patched")}
 CATCH_OFFSETS = [(-6, 0), (4, 5), (-1, 3), (2, 1)]
+PARTS = 2                    # processes of each build
 # With the random brain of seed 7 this body folds onto itself: after 181 steps of Simple
 # the simulator reports it unstable.
 UNSTABLE = {"task": "simple", "seed": 7,
@@ -102,15 +103,18 @@ def test_patched_trajectories_equal_upstream(tmp_path):
     spec = tmp_path / "cases.json"
     spec.write_text(json.dumps(cases()))
     script = ROOT / "tests" / "trajectories.py"
-    runs = {build: subprocess.Popen([sys.executable, str(script), str(spec), str(tmp_path / f"{build}.npz")],
-                                    env=env_for(build), stderr=subprocess.PIPE, text=True)
-            for build in BUILDS}
-    for build, process in runs.items():
+    # Upstream's episodes cost most of the time: two processes of each build share the cases.
+    runs = {(build, k): subprocess.Popen([sys.executable, str(script), str(spec), str(tmp_path / f"{build}{k}.npz"),
+                                          str(k), str(PARTS)], env=env_for(build), stderr=subprocess.PIPE, text=True)
+            for build in BUILDS for k in range(PARTS)}
+    for (build, k), process in runs.items():
         _, err = process.communicate(timeout=900)
-        assert process.returncode == 0, f"{build}: {err[-2000:]}"
-    upstream, patched = (np.load(tmp_path / f"{build}.npz") for build in BUILDS)
-    assert sorted(upstream.files) == sorted(patched.files)
-    for key in upstream.files:
+        assert process.returncode == 0, f"{build} part {k}: {err[-2000:]}"
+    upstream, patched = ({key: part[key] for k in range(PARTS) for part in [np.load(tmp_path / f"{build}{k}.npz")]
+                          for key in part.files} for build in BUILDS)
+    assert len(upstream) == 4 * len(cases())
+    assert sorted(upstream) == sorted(patched)
+    for key in upstream:
         assert upstream[key].dtype == patched[key].dtype and upstream[key].shape == patched[key].shape, key
         assert np.array_equal(upstream[key], patched[key]), f"{key} differs"
     times = [int(upstream[f"{i}/time"]) for i in range(len(cases()))]
@@ -127,7 +131,7 @@ def test_patched_trajectories_equal_upstream(tmp_path):
 def test_reference_run_is_byte_identical_with_either_build(tmp_path):
     runs = {build: subprocess.Popen([str(Path(sys.executable).parent / "vsr-evolve"), "--task", "carry",
                                      "--strategy", "best-many", "--pop", "2", "--gens", "2", "--evals", "4",
-                                     "--n0", "2", "--seed", "5", "--out", str(tmp_path / build)],
+                                     "--n0", "2", "--seed", "5", "--jobs", "2", "--out", str(tmp_path / build)],
                                     env=env_for(build), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             for build in BUILDS}
     for build, process in runs.items():

@@ -60,6 +60,8 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
             assert time.monotonic() < deadline and manager.poll() is None, "the run did not start"
         workers[0].send_signal(signal.SIGKILL)        # both hold work now: episodes and jobs in flight
         learners[0].send_signal(signal.SIGKILL)
+        workers[1].send_signal(signal.SIGKILL)        # and started again at once, under its name
+        workers.append(start([executable("vsr-worker"), "--name", "kill_worker_1"]))
         assert manager.wait(timeout=600) == 0, output(manager)
     finally:
         for process in nodes + workers + learners + [manager]:
@@ -68,6 +70,8 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
     assert [(tmp_path / f).read_bytes() for f in FILES] == reference
     log = output(manager)
     assert "kill_learner_0/learn fell silent" in log, log
+    log = output(learners[1])
+    assert "kill_worker_1/evaluate_episode started again; its episode goes to another" in log, log
 
 
 @pytest.mark.slow

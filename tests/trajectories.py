@@ -2,13 +2,14 @@
 
 Run as a script in a process whose `evogym` is the build to record (PYTHONPATH first):
 
-    python tests/trajectories.py CASES.json OUT.npz
+    python tests/trajectories.py CASES.json OUT.npz [K N]
 
-Each case is {"task", "body" (5 x 5), "catch_offset", and "seed" (a random brain) or
-"action" (a constant action for every actuator); "hanging": [x, y] adds a soft chain that
-hangs from a fixed voxel at (x, y)}. For each case OUT.npz holds q, the time
-the simulator reached, and every point mass's position and velocity (the whole world,
-terrain included) after the reset and at every control step.
+With K and N it records only the cases K, K + N, K + 2N, ... (a process's share of N),
+each under its own index. Each case is {"task", "body" (5 x 5), "catch_offset", and
+"seed" (a random brain) or "action" (a constant action for every actuator); "hanging":
+[x, y] adds a soft chain that hangs from a fixed voxel at (x, y)}. For each case OUT.npz
+holds q, the time the simulator reached, and every point mass's position and velocity
+(the whole world, terrain included) after the reset and at every control step.
 """
 import json
 import sys
@@ -67,11 +68,11 @@ def record(case: dict) -> dict:
             "pos": np.stack(positions), "vel": np.stack(velocities)}
 
 
-def main(cases_path: str, out_path: str) -> int:
+def main(cases_path: str, out_path: str, k: str = "0", n: str = "1") -> int:
     cases = json.loads(open(cases_path).read())
     arrays = {}
-    for i, case in enumerate(cases):
-        for key, value in record(case).items():
+    for i in range(int(k), len(cases), int(n)):
+        for key, value in record(cases[i]).items():
             arrays[f"{i}/{key}"] = value
     np.savez(out_path, **arrays)
     return 0

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from vsr_evolution import stage_analysis
 from vsr_evolution.analysis import RunSummary, analyze
-from vsr_evolution.campaign import FILE, PlannedRun, read
+from vsr_evolution.campaign import FILE, Campaign, PlannedRun, read
 from vsr_evolution.runlog import RunLog, read_run, read_runs
 from vsr_evolution.stage_analysis import Learning, Relearned
 
@@ -35,10 +35,9 @@ def summary(name: str, log: RunLog) -> RunSummary:
                       log.bodies[generation][robot], [log.stats[g] for g in range(last + 1)])
 
 
-def campaign_bags(folder: Path) -> list[tuple[Path, str]]:
+def campaign_bags(folder: Path, plan: list[PlannedRun]) -> list[tuple[Path, str]]:
     """The bags of a campaign's evolution runs that exist, each named by its run's folder."""
-    bags = [(folder / planned.folder / "bag", str(planned.folder)) for planned in read(folder / FILE).runs()
-            if planned.stage == "evolution"]
+    bags = [(folder / planned.folder / "bag", str(planned.folder)) for planned in plan if planned.stage == "evolution"]
     return [(bag, name) for bag, name in bags if bag.exists()]
 
 
@@ -60,11 +59,10 @@ def finished_runs(folder: Path, plan: list[PlannedRun], stage: str, results: str
         yield planned, log
 
 
-def stages(folder: Path, evolved: dict[str, float], out: Path) -> tuple[list[Path], str]:
+def stages(folder: Path, campaign: Campaign, plan: list[PlannedRun], evolved: dict[str, float],
+           out: Path) -> tuple[list[Path], str]:
     """The tables, figures and summary sections of a campaign's later stages; `evolved`
     gives the q* of each evolution run by its folder."""
-    campaign = read(folder / FILE)
-    plan = campaign.runs()
     source = {p.folder: p.config for p in plan if p.stage == "evolution"}    # robot i's: its sources[i]
     relearned = [Relearned(source[of].task, log.config.task, source[of].strategy, log.config.seed,
                            log.results[0, robot].fitness, evolved.get(str(of), math.nan))
@@ -93,7 +91,9 @@ def main(argv=None) -> int:
     try:
         folder = options.bags[0] if len(options.bags) == 1 and (options.bags[0] / FILE).exists() else None
         if folder:
-            bags = campaign_bags(folder)
+            campaign = read(folder / FILE)
+            plan = campaign.runs()
+            bags = campaign_bags(folder, plan)
             options.out = options.out or options.bags[0] / "analysis"
         elif options.out is None:
             parser.error("--out is required unless the one folder given is a campaign's")
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
                           file=sys.stderr)
         written = analyze(runs, options.out)
         if folder:
-            more, text = stages(folder, {r.name: r.q_star for r in runs}, options.out)
+            more, text = stages(folder, campaign, plan, {r.name: r.q_star for r in runs}, options.out)
             if text:
                 with open(options.out / "summary.md", "a") as summary_file:
                     summary_file.write("\n" + text)

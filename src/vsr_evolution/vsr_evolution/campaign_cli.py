@@ -14,7 +14,8 @@ One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, a
 same to /vsr/campaign (vsr_msgs/CampaignStatus) for remote watching. Stopped or killed,
 `vsr-campaign --resume DIR` goes on: finished runs are kept as they are, unfinished
 ones go on from their bags, and the files at the end are those of an uninterrupted
-campaign. More learners and workers can join from other hosts with the key
+campaign. A node that dies is started again, as vsr-launch does. More learners and
+workers can join from other hosts with the key
 (DIR/key, or --key); `--discovery-server` runs the campaign without multicast, as
 vsr-launch's does.
 """
@@ -37,9 +38,10 @@ from tqdm import tqdm
 
 from vsr_evolution import analyze_cli
 from vsr_evolution.campaign import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
-from vsr_evolution.launch_cli import (BAG, RESTARTS, STOP_GRACE, _executable, add_discovery_option,
-                                      default_slots, discovery_server, incomplete, manager_arguments, recovered,
-                                      stop, the_key, use_discovery_server)
+from vsr_evolution.launch_cli import (BAG, RESTARTS, STOP_GRACE, DiedTooOften, Shared, _executable,
+                                      add_discovery_option, default_slots, discovery_server, incomplete,
+                                      manager_arguments, recovered, shared_args, stop, the_key,
+                                      use_discovery_server)
 from vsr_evolution.runlog import read_run
 from vsr_evolution.settings import EXTRA
 from vsr_msgs.msg import CampaignStatus, Run, RunStatus
@@ -184,6 +186,13 @@ def best_in(folder: Path):
     return best
 
 
+def strays(folder: Path, runs: list[PlannedRun]) -> list[Path]:
+    """The run folders of `folder` (stage/task/strategy/seed<k>/ with a bag) that its plan
+    does not name: an earlier layout's, which the campaign neither uses nor removes."""
+    planned = {folder / run.folder for run in runs}
+    return sorted(bag.parent for bag in folder.glob(f"*/*/*/seed*/{BAG}") if bag.parent not in planned)
+
+
 def episodes_of(out: Path) -> int:
     """The episodes of a run whose files are written (the last row of its generations.csv)."""
     return int((out / "generations.csv").read_text().splitlines()[-1].rsplit(",", 1)[1])
@@ -219,6 +228,9 @@ def main(argv=None) -> int:
     folder, campaign = settle(parser, options)
     key_file = the_key(options.key, folder)
     runs = campaign.runs()
+    for stray in strays(folder, runs):
+        print(f"vsr-campaign: {stray} is not a run of this campaign's plan (an earlier layout's?): left as it is, "
+              f"not used", file=sys.stderr)
     progress, pending = Progress(), deque()
     for planned in runs:
         try:
@@ -260,14 +272,9 @@ class Pool:
         pop = max(r.config.pop for r in runs)
         slots = options.slots or (options.learners and default_slots(pop * in_flight, options.learners,
                                                                      options.workers))
-        self.archive_args = [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{self.tag}"]
-        self.archive = self.start(self.archive_args, self.log)
-        self.shared = own_server + [self.archive]
-        self.shared += [self.start([_executable("vsr-worker"), "--name", f"worker_{self.tag}_{i}"], self.log)
-                        for i in range(options.workers)]
-        self.shared += [self.start([_executable("vsr-learner"), "--name", f"learner_{self.tag}_{i}",
-                                    "--slots", str(slots)], self.log) for i in range(options.learners)]
-        self.archive_restarts = 0
+        self.own_server = own_server
+        self.shared = Shared(lambda args: self.start(args, self.log),
+                             shared_args(self.tag, options.workers, options.learners, slots))
 
     def start(self, args, log, *ros_args) -> subprocess.Popen:
         return subprocess.Popen(args[:1] + ["--key", str(self.key_file)] + args[1:] + list(ros_args), stdout=log,
@@ -350,7 +357,7 @@ class Pool:
                         mark(self.folder / flight.planned.folder, flight.planned)
                         progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
                         tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
-                self.keep_archive()
+                self.shared.keep(lambda said: tqdm.write(said, file=sys.stderr))
                 if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
                     told = time.monotonic()
                     status = self.status(progress, jobs_total, episodes_total, runs_total, told - started)
@@ -362,7 +369,7 @@ class Pool:
                         printed = told
                         print(line(status), file=sys.stderr, flush=True)
                     publish(status)
-        except Failed as failure:
+        except (Failed, DiedTooOften) as failure:
             print(f"\nvsr-campaign: {failure}; what is finished is kept: --resume {self.folder} goes on",
                   file=sys.stderr)
             code = 1
@@ -372,7 +379,7 @@ class Pool:
         finally:
             bar.close()
             stop([f.manager for f in flights.values()] + [f.recorder for f in flights.values() if f.recorder]
-                 + self.shared)
+                 + self.own_server + list(self.shared.processes.values()))
             node.destroy_node()
             rclpy.try_shutdown()
             self.log.close()
@@ -408,18 +415,6 @@ class Pool:
         if missing:
             raise Failed(f"{flight.planned.folder} finished, but its bag is not whole: {missing}")
         return True
-
-    def keep_archive(self) -> None:
-        if self.archive.poll() is None:
-            return
-        self.archive_restarts += 1
-        if self.archive_restarts > RESTARTS:
-            raise Failed(f"the archive died {self.archive_restarts} times")
-        tqdm.write(f"the archive ended (exit {self.archive.returncode}); starting another "
-                   f"({self.archive_restarts} of {RESTARTS})", file=sys.stderr)
-        self.shared.remove(self.archive)
-        self.archive = self.start(self.archive_args, self.log)
-        self.shared.insert(0, self.archive)
 
     def status(self, progress: Progress, jobs_total: int, episodes_total: int, runs_total: int,
                elapsed: float) -> CampaignStatus:

@@ -6,8 +6,9 @@ from which `vsr-launch --resume OUT` goes on with a run that was stopped or kill
 Every node signs its traffic with the deployment key (--key, $VSR_KEY, or else a new
 OUT/key made for the run); more learners and workers can join from other hosts on the
 same ROS_DOMAIN_ID with a copy of it (`ros2 run vsr_learner learner --key FILE`,
-`ros2 run vsr_sim worker --key FILE`). A dead archive or recorder is started again (the
-recorder appends to the bag, and gets what it missed from the latched topics); at the
+`ros2 run vsr_sim worker --key FILE`). A dead archive, learner, worker or recorder of its
+own is started again (the recorder appends to the bag, and gets what it missed from the
+latched topics; what a learner or worker held goes to others); at the
 end the launcher checks that the bag holds the whole run. The nodes end when it dies.
 Its nodes' names hold the run id's first 8 digits, so launches on one domain never
 clash; `--learners 0 --workers 0` makes a head host (manager, archive, recorder) whose
@@ -22,7 +23,9 @@ import subprocess
 import sys
 import time
 import uuid
+from collections import Counter
 from pathlib import Path
+from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
@@ -44,7 +47,8 @@ BAG = "bag"                  # the recorder's bag, inside the run's folder
 DISCOVERY_PORT = 11811       # Fast DDS's default discovery-server port
 DISCOVERY_ENV = "ROS_DISCOVERY_SERVER"
 KEY = "key"                  # the run's own deployment key, inside the run's folder, when none is given
-RESTARTS = 5                 # times the archive or the recorder is started again before the run is stopped
+RESTARTS = 5                 # times a node is started again (the archive, a recorder; in a campaign also a
+                             # learner or a worker) before the run or campaign is stopped
 
 
 def _executable(name: str) -> str:
@@ -149,6 +153,41 @@ def the_key(given: Path | None, out: Path) -> Path:
     return Path(path)
 
 
+class DiedTooOften(Exception):
+    """A node ended more than RESTARTS times."""
+
+
+class Shared:
+    """The nodes of a run or a campaign that serve every run (the archive, learners,
+    workers), each started again under its name when it ends, RESTARTS times at most:
+    the managers and learners hand what a dead one held to others, so a long run goes on
+    after a crash instead of waiting for nodes that are gone."""
+
+    def __init__(self, start: Callable[[list[str]], subprocess.Popen], args: dict[str, list[str]]):
+        self.start, self.args, self.restarts = start, args, Counter()
+        self.processes = {name: start(command) for name, command in args.items()}
+
+    def keep(self, say: Callable[[str], None]) -> None:
+        """Start again each node that ended, saying so; DiedTooOften for one that ended
+        more than RESTARTS times."""
+        for name, process in self.processes.items():
+            if process.poll() is None:
+                continue
+            self.restarts[name] += 1
+            if self.restarts[name] > RESTARTS:
+                raise DiedTooOften(f"{name} died {self.restarts[name]} times")
+            say(f"{name} ended (exit {process.returncode}); starting another ({self.restarts[name]} of {RESTARTS})")
+            self.processes[name] = self.start(self.args[name])
+
+
+def shared_args(tag: str, workers: int, learners: int, slots: int) -> dict[str, list[str]]:
+    """The commands of the archive, `workers` workers and `learners` learners, by name."""
+    args = {"the archive": [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{tag}"]}
+    args |= {f"worker {i}": [_executable("vsr-worker"), "--name", f"worker_{tag}_{i}"] for i in range(workers)}
+    return args | {f"learner {i}": [_executable("vsr-learner"), "--name", f"learner_{tag}_{i}", "--slots", str(slots)]
+                   for i in range(learners)}
+
+
 def stop(processes: list[subprocess.Popen]) -> None:
     """SIGTERM to every process group, SIGKILL to what is left after the grace time."""
     for process in processes:
@@ -217,15 +256,9 @@ def main(argv=None) -> int:
     # run (it would otherwise find the file being appended); what the manager publishes
     # meanwhile is latched, so none of it is lost.
     recorder = start(record) if record and not options.resume else None
-    archive_args = [_executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{tag}"]
-    archive = start(archive_args)
-    processes = own_server + [archive]
-    processes += [start([_executable("vsr-worker"), "--name", f"worker_{tag}_{i}"]) for i in range(options.workers)]
-    processes += [start([_executable("vsr-learner"), "--name", f"learner_{tag}_{i}", "--slots", str(slots)])
-                  for i in range(options.learners)]
+    shared = Shared(start, shared_args(tag, options.workers, options.learners, slots))
     manager = start(manager_arguments(config, options.out, run_id, options.resume and options.out / BAG,
                                       verify=options.verify), "-r", f"__node:=manager_{tag}")
-    processes.append(manager)
     if not options.learners or not options.workers:
         reach = f"<this host's address>:{DISCOVERY_PORT}" if own else server
         print(f"no {'learners' if not options.learners else 'workers'} here: the run waits for those of other "
@@ -241,32 +274,29 @@ def main(argv=None) -> int:
         topics.STATUS_QOS)
     announced = []
     trust.subscription(Run, topics.RUN, lambda r: r.run == run_id and announced.append(r), topics.RUN_QOS)
-    interrupted, restarts = False, {"archive": 0, "recorder": 0}
+    interrupted, recorder_restarts = False, 0
 
-    def again(who: str, process) -> None:
-        """Say that a node died; stop the run (KeyboardInterrupt) if it died too often."""
-        restarts[who] += 1
-        print(f"\nthe {who} ended (exit {process.returncode}); starting another "
-              f"({restarts[who]} of {RESTARTS})", flush=True)
-        if restarts[who] > RESTARTS:
-            print(f"the {who} died {restarts[who]} times: stopping the run", file=sys.stderr)
-            raise KeyboardInterrupt
+    def say(said: str) -> None:
+        print("\n" + said, flush=True)
     try:
         while manager.poll() is None:
             rclpy.spin_once(node, timeout_sec=0.1)
             if record and (recorder is None or recorder.poll() not in (None, 0)) and announced:
                 if recorder is not None:                        # it died: a new one appends to the bag
-                    again("recorder", recorder)
+                    recorder_restarts += 1
+                    if recorder_restarts > RESTARTS:
+                        raise DiedTooOften(f"the recorder died {recorder_restarts} times")
+                    say(f"the recorder ended (exit {recorder.returncode}); starting another "
+                        f"({recorder_restarts} of {RESTARTS})")
                     try:
                         recover(bag)
                     except (OSError, ValueError) as error:
                         print(f"the bag cannot be recovered: {error}", file=sys.stderr)
                 recorder = start(record + (["--append"] if bag.exists() else []))
-            if archive.poll() is not None:
-                again("archive", archive)
-                processes.remove(archive)
-                archive = start(archive_args)
-                processes.insert(0, archive)
+            shared.keep(say)
+    except DiedTooOften as error:
+        interrupted = True
+        print(f"{error}: stopping the run", file=sys.stderr)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
         print("\ninterrupted: stopping the nodes", flush=True)
@@ -277,8 +307,7 @@ def main(argv=None) -> int:
                     recorder.wait(timeout=STOP_GRACE)
                 except subprocess.TimeoutExpired:
                     print("\nthe recorder did not see the run's end; stopping it", file=sys.stderr)
-            processes.append(recorder)
-        stop(processes)
+        stop(own_server + list(shared.processes.values()) + [manager] + ([recorder] if recorder else []))
         node.destroy_node()
         rclpy.try_shutdown()
         log.close()

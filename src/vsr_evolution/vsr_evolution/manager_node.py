@@ -198,8 +198,10 @@ class Manager(Node):
 
     # The dispatcher, in the executor.
     def tick(self) -> None:
-        names = self.heard.alive() - self.distrusted
+        names, restarted = self.heard.alive() - self.distrusted, self.heard.restarted()
         with self.lock:
+            for name in restarted & set(self.learners):
+                self.drop(name, "started again")     # its jobs died with its old process
             for name in names - set(self.learners):
                 self.learners[name] = ActionClient(self, Learn, name, **topics.ACTION_QOS)
                 self.held[name] = {}

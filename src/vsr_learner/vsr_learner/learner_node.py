@@ -85,18 +85,20 @@ class Workers:
         return future
 
     def refresh(self) -> None:
-        names = self.heard.alive()
+        names, restarted = self.heard.alive(), self.heard.restarted()
+        for name in set(self.clients) - (names - restarted):    # gone: its episode goes to another
+            held = self.holding.pop(name)
+            if held is not None and not held[1].done():
+                self.queue.appendleft(held)
+            self.node.destroy_client(self.clients.pop(name))
+            self.ready = [n for n in self.ready if n != name]
+            self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
+                                           f"its episode goes to another")
         for name in names - set(self.clients):
             self.clients[name] = self.node.create_client(EvaluateEpisode, name, qos_profile=topics.SERVICE_QOS,
                                                          callback_group=self.group)
             self.holding[name] = None
             self.node.get_logger().info(f"worker {name} joined")
-        for name in set(self.clients) - names:          # gone: its episode goes to another
-            held = self.holding.pop(name)
-            if held is not None and not held[1].done():
-                self.queue.appendleft(held)
-            self.node.destroy_client(self.clients.pop(name))
-            self.node.get_logger().warning(f"worker {name} fell silent; its episode goes to another")
         self.ready = [name for name, client in self.clients.items()     # a graph query: costly, asked once
                       if name in self.ready or client.service_is_ready()]
         self.dispatch()

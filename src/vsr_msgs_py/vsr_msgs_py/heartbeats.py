@@ -51,7 +51,9 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
 class Servers:
     """The servers heard on a heartbeat topic (signed, with a valid name), with the time
     each was last heard; `on_new` is called (on the reader's executor) when one is heard
-    that was not alive, so work reaches it at once.
+    that was not alive, so work reaches it at once, or that started again: a new boot
+    under the same name, which `restarted` names, since what it held died with its old
+    process even if it was never silent for HEARTBEAT_TIMEOUT.
 
     The beats are read by a node and an executor of their own, in a thread: a reader
     whose executor serves many clients, or gets little CPU, takes its messages one per
@@ -62,6 +64,7 @@ class Servers:
         self.last_heard: dict[str, float] = {}
         self.counts: dict[str, tuple[int, int]] = {}      # server -> (boot, sequence) of its newest heartbeat
         self.boots: dict[str, set[int]] = {}              # server -> every boot heard of it
+        self.rebooted: set[str] = set()                   # servers heard to start again, not yet told
         self.lock = threading.Lock()
         self.new = node.create_guard_condition(on_new, callback_group=group)
         listener = Node(f"{node.get_name()}_{topic.rsplit('/', 1)[-1]}", context=node.context,   # .._workers
@@ -91,6 +94,9 @@ class Servers:
             self.counts[server] = (msg.boot, msg.sequence)
             self.boots.setdefault(server, set()).add(msg.boot)
             new = now - self.last_heard.get(server, -math.inf) >= topics.HEARTBEAT_TIMEOUT
+            if boot is not None and msg.boot != boot:
+                self.rebooted.add(server)
+                new = True
             self.last_heard[server] = now
         if new:
             self.new.trigger()
@@ -99,3 +105,9 @@ class Servers:
         now = time.monotonic()
         with self.lock:
             return {name for name, heard in self.last_heard.items() if now - heard < topics.HEARTBEAT_TIMEOUT}
+
+    def restarted(self) -> set[str]:
+        """The servers that started again since the last call, without falling silent."""
+        with self.lock:
+            told, self.rebooted = self.rebooted, set()
+            return told
