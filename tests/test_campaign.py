@@ -270,8 +270,9 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     assert processes_on_domain(ros_domain) == {}
     assert max(msg.runs_in_flight for msg in heard) == 2
     def joined() -> int:
-        """The learners the runs' managers heard join, in this session and the first."""
-        return sum(log.read_text().count(" joined") for log in folder.glob("*/*/*/seed*/nodes.log"))
+        """The learners the runs' managers heard join, in this session and the first (their
+        action is <learner>/learn; the managers hear workers join too)."""
+        return sum(log.read_text().count("/learn joined") for log in folder.glob("*/*/*/seed*/nodes.log"))
     resumed, before, killed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"]), \
         joined(), []
     while resumed.poll() is None and time.monotonic() < deadline:

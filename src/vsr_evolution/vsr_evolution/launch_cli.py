@@ -47,8 +47,8 @@ BAG = "bag"                  # the recorder's bag, inside the run's folder
 DISCOVERY_PORT = 11811       # Fast DDS's default discovery-server port
 DISCOVERY_ENV = "ROS_DISCOVERY_SERVER"
 KEY = "key"                  # the run's own deployment key, inside the run's folder, when none is given
-RESTARTS = 5                 # times a node is started again (the archive, a recorder; in a campaign also a
-                             # learner or a worker) before the run or campaign is stopped
+RESTARTS = 5                 # times a node (the archive, a learner, a worker, a recorder) is started again
+                             # before the run or the campaign is stopped
 
 
 def _executable(name: str) -> str:
