@@ -25,6 +25,7 @@ keep busy, the campaign's rate cannot be much above it whatever its scheduling.
 """
 import multiprocessing
 import os
+import queue
 import statistics
 import subprocess
 import sys
@@ -68,10 +69,13 @@ def two_processes() -> float:
     runs as `single_process` does, started at once."""
     context = multiprocessing.get_context("spawn")
     barrier, results = context.Barrier(2), context.Queue()
-    processes = [context.Process(target=_at_once, args=(barrier, results)) for _ in range(2)]
+    processes = [context.Process(target=_at_once, args=(barrier, results), daemon=True) for _ in range(2)]
     for process in processes:
         process.start()
-    rates = [results.get() for _ in processes]
+    try:
+        rates = [results.get(timeout=1800) for _ in processes]
+    except queue.Empty:
+        raise SystemExit(f"a process of the two gave no rate (exit codes {[p.exitcode for p in processes]})")
     for process in processes:
         process.join()
     return sum(rates)
