@@ -96,6 +96,10 @@ def test_a_shared_node_that_ends_starts_again_until_it_ended_too_often():
         with pytest.raises(DiedTooOften, match=f"the archive died {RESTARTS + 1} times"):
             shared.keep(said.append)
         assert len(said) == RESTARTS and shared.processes["worker 0"].poll() is None     # the live one is kept
+        recorder = subprocess.Popen(["false"])           # one its caller starts again: counted on its own
+        recorder.wait()
+        shared.ended("the recorder", recorder, said.append)
+        assert said[-1] == f"the recorder ended (exit 1); starting another (1 of {RESTARTS})"
     finally:
         shared.processes["worker 0"].kill()
 

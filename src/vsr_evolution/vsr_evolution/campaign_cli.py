@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 from vsr_evolution import analyze_cli
 from vsr_evolution.campaign import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
-from vsr_evolution.launch_cli import (BAG, RESTARTS, STOP_GRACE, DiedTooOften, Shared, _executable,
+from vsr_evolution.launch_cli import (BAG, STOP_GRACE, DiedTooOften, Shared, _executable,
                                       add_discovery_option, default_slots, discovery_server, incomplete,
                                       manager_arguments, recovered, shared_args, stop, the_key,
                                       use_discovery_server)
@@ -59,6 +59,11 @@ HEARD = topics.latched(100)  # status and run messages of many managers at once:
 FINISHED = "finished.json"   # in a run's folder: its bag's files when the campaign found them whole
 
 
+def say(said: str) -> None:
+    """A line above the progress bar."""
+    tqdm.write(said, file=sys.stderr)
+
+
 class Failed(Exception):
     """A run that cannot go on: the campaign stops (what is finished is kept)."""
 
@@ -72,7 +77,6 @@ class Flight:
     recorder: subprocess.Popen | None    # None until a resumed run's manager has announced it
     log: object
     ended: float | None = None           # when its manager exited 0
-    restarts: int = 0
     replayed: int = 0                    # the episodes its bag gives back (a resumed run's)
     last: RunStatus | None = None
 
@@ -299,8 +303,7 @@ class Pool:
                 held = recovered_info(bag).topics
                 if topics.RUN not in held or (topics.RUN_EXTRAS not in held and topics.RESULTS not in held):
                     shutil.rmtree(bag)
-                    tqdm.write(f"{bag} held no run (its recorder was killed first): {planned.folder} starts afresh",
-                               file=sys.stderr)
+                    say(f"{bag} held no run (its recorder was killed first): {planned.folder} starts afresh")
                 else:
                     log = recovered(bag)
                     if log.config != planned.config:
@@ -356,8 +359,8 @@ class Pool:
                         flight.log.close()
                         mark(self.folder / flight.planned.folder, flight.planned)
                         progress.finish(flight, episodes_of(self.folder / flight.planned.folder))
-                        tqdm.write(f"finished {flight.planned.folder}", file=sys.stderr)
-                self.shared.keep(lambda said: tqdm.write(said, file=sys.stderr))
+                        say(f"finished {flight.planned.folder}")
+                self.shared.keep(say)
                 if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
                     told = time.monotonic()
                     status = self.status(progress, jobs_total, episodes_total, runs_total, told - started)
@@ -391,9 +394,8 @@ class Pool:
         if flight.recorder is None and flight.run_id in announced:      # a resumed run is read: record it
             flight.recorder = self.recorder(flight, append=True)
         if flight.recorder is not None and flight.recorder.poll() not in (None, 0) and flight.manager.poll() is None:
-            flight.restarts += 1                                   # a dead recorder: another appends to the bag
-            if flight.restarts > RESTARTS:
-                raise Failed(f"the recorder of {flight.planned.folder} died {flight.restarts} times")
+            # A dead recorder: another appends to the bag.
+            self.shared.ended(f"the recorder of {flight.planned.folder}", flight.recorder, say)
             if (where / BAG).exists():
                 try:
                     recovered_info(where / BAG)

@@ -173,11 +173,16 @@ class Shared:
         for name, process in self.processes.items():
             if process.poll() is None:
                 continue
-            self.restarts[name] += 1
-            if self.restarts[name] > RESTARTS:
-                raise DiedTooOften(f"{name} died {self.restarts[name]} times")
-            say(f"{name} ended (exit {process.returncode}); starting another ({self.restarts[name]} of {RESTARTS})")
+            self.ended(name, process, say)
             self.processes[name] = self.start(self.args[name])
+
+    def ended(self, name: str, process: subprocess.Popen, say: Callable[[str], None]) -> None:
+        """Count that the node `name` ended and is to start again (a recorder, which its
+        caller starts, is counted here too), and say so; DiedTooOften past RESTARTS."""
+        self.restarts[name] += 1
+        if self.restarts[name] > RESTARTS:
+            raise DiedTooOften(f"{name} died {self.restarts[name]} times")
+        say(f"{name} ended (exit {process.returncode}); starting another ({self.restarts[name]} of {RESTARTS})")
 
 
 def shared_args(tag: str, workers: int, learners: int, slots: int) -> dict[str, list[str]]:
@@ -274,7 +279,7 @@ def main(argv=None) -> int:
         topics.STATUS_QOS)
     announced = []
     trust.subscription(Run, topics.RUN, lambda r: r.run == run_id and announced.append(r), topics.RUN_QOS)
-    interrupted, recorder_restarts = False, 0
+    interrupted = False
 
     def say(said: str) -> None:
         print("\n" + said, flush=True)
@@ -283,11 +288,7 @@ def main(argv=None) -> int:
             rclpy.spin_once(node, timeout_sec=0.1)
             if record and (recorder is None or recorder.poll() not in (None, 0)) and announced:
                 if recorder is not None:                        # it died: a new one appends to the bag
-                    recorder_restarts += 1
-                    if recorder_restarts > RESTARTS:
-                        raise DiedTooOften(f"the recorder died {recorder_restarts} times")
-                    say(f"the recorder ended (exit {recorder.returncode}); starting another "
-                        f"({recorder_restarts} of {RESTARTS})")
+                    shared.ended("the recorder", recorder, say)
                     try:
                         recover(bag)
                     except (OSError, ValueError) as error:
