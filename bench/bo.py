@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 
-from vsr_evolution.genotype import random_body
+from vsr_evolution.core.genotype import random_body
 from vsr_learner.bo import BOSettings, suggest
 from vsr_sim.episode import Arena
 from vsr_sim.tasks import make_task

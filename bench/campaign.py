@@ -37,8 +37,8 @@ from pathlib import Path
 import rclpy
 import yaml
 
-from vsr_evolution.campaign import parse
-from vsr_evolution.run import evolve
+from vsr_evolution.campaign.plan import parse
+from vsr_evolution.core.run import evolve
 from vsr_learner.job import run_job
 from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics

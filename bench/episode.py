@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from vsr_evolution.genotype import random_body
+from vsr_evolution.core.genotype import random_body
 from vsr_sim.episode import Arena
 from vsr_sim.tasks import STEPS, make_task
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from vsr_evolution.genotype import random_body
-from vsr_evolution.run import RunConfig
-from vsr_evolution.runlog import read_run
+from vsr_evolution.core.genotype import random_body
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.runlog import read_run
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult, Sample
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter

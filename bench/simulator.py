@@ -53,7 +53,7 @@ def start(install: Path) -> subprocess.Popen:
 
 
 def episodes(bodies: int, brains: int) -> list[dict]:
-    from vsr_evolution.genotype import random_body
+    from vsr_evolution.core.genotype import random_body
 
     rng = np.random.default_rng(2026)
     out = []

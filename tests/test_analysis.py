@@ -1,4 +1,4 @@
-"""vsr_evolution.analysis.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds, best-many clearly best."""
+"""vsr_evolution.analysis.evolution.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds, best-many clearly best."""
 import csv
 import warnings
 from itertools import combinations
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.stats import kruskal, mannwhitneyu
 
-from vsr_evolution.analysis import RunSummary, _median_iqr, analyze
-from vsr_evolution.run import GenerationStats
-from vsr_evolution.stage_analysis import (METHODS, Learning, Relearned, best_so_far, bo_effectiveness,
+from vsr_evolution.analysis.evolution import RunSummary, _median_iqr, analyze
+from vsr_evolution.core.run import GenerationStats
+from vsr_evolution.analysis.stages import (METHODS, Learning, Relearned, best_so_far, bo_effectiveness,
                                           potential)
 from vsr_learner.strategies import PAPER_NAMES, STRATEGIES as ALL_STRATEGIES
 from vsr_sim.body import active_rate, compactness

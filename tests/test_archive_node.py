@@ -8,7 +8,7 @@ import pytest
 import rclpy
 from ros_helpers import call, executable, key, output, signed, start, stop
 
-from vsr_evolution.genotype import random_body
+from vsr_evolution.core.genotype import random_body
 from vsr_learner.archive import Archive
 from vsr_learner.job import LearningResult
 from vsr_learner.strategies import SOCIAL, Teacher

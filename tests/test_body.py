@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vsr_evolution.genotype import diversity, mutate, random_body
+from vsr_evolution.core.genotype import diversity, mutate, random_body
 from vsr_sim import body as vbody
 
 WALKER = vbody.parse("00000/33333/30003/30003/40004")

@@ -15,9 +15,9 @@ import yaml
 from ros_helpers import executable, key, output, start
 from test_launch import processes_on_domain
 
-from vsr_evolution import campaign_cli
-from vsr_evolution.campaign import FILE, PRESETS, STAGES, difference, parse, preset, read
-from vsr_evolution.run import RunConfig
+from vsr_evolution.cli import campaign as campaign_cli
+from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, difference, parse, preset, read
+from vsr_evolution.core.run import RunConfig
 from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics
 from vsr_sim.body import to_text

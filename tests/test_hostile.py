@@ -19,7 +19,7 @@ from ros_helpers import executable, key, output, signed, start, stop
 from test_launch import processes_on_domain
 from test_system import CONFIG, FILES, reference  # noqa: F401 (a fixture)
 
-from vsr_evolution.launch_cli import manager_arguments
+from vsr_evolution.cli.launch import manager_arguments
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob
 from vsr_msgs.action import Learn

@@ -14,7 +14,7 @@ from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import (body_from_msg, body_to_msg, leading_fields, parameters_from_msg, result_fields,
                                  run_fields, run_to_msg, result_to_msg, samples_from_msgs, task_fields, task_to_msg)
-from vsr_evolution.run import RunConfig
+from vsr_evolution.core.run import RunConfig
 from vsr_learner.job import LearningResult
 from vsr_sim import body as vbody
 from vsr_sim.episode import run_episode

@@ -77,14 +77,14 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
 
 
 def test_string_parameters_are_quoted_for_ros():
-    from vsr_evolution.launch_cli import parameter
+    from vsr_evolution.cli.launch import parameter
     assert parameter("out", Path("2026")) == ["-p", "out:='2026'"]     # else ROS reads an int
     assert parameter("out", "it's") == ["-p", "out:='it''s'"]
     assert parameter("catch_per_episode", True) == ["-p", "catch_per_episode:=true"]
 
 
 def test_a_shared_node_that_ends_starts_again_until_it_ended_too_often():
-    from vsr_evolution.launch_cli import RESTARTS, DiedTooOften, Shared
+    from vsr_evolution.cli.launch import RESTARTS, DiedTooOften, Shared
     shared = Shared(subprocess.Popen, {"worker 0": ["sleep", "60"], "the archive": ["false"]})
     said = []
     try:
@@ -105,7 +105,7 @@ def test_a_shared_node_that_ends_starts_again_until_it_ended_too_often():
 
 
 def test_params_files_read_numbers_as_ros_does(tmp_path):
-    from vsr_evolution.settings import read_params_file
+    from vsr_evolution.core.settings import read_params_file
     params = tmp_path / "run.yaml"
     params.write_text(RUN_YAML.replace("il_sigma: 0", "il_sigma: 1e-3"))
     assert read_params_file(params)["il_sigma"] == 0.001

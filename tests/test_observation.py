@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vsr_evolution.genotype import random_body
+from vsr_evolution.core.genotype import random_body
 from vsr_sim import body as vbody
 from vsr_sim.episode import Arena
 from vsr_sim.observation import corner_points

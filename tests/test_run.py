@@ -5,7 +5,7 @@ import multiprocessing
 import numpy as np
 import pytest
 
-from vsr_evolution.run import RunConfig, evolve
+from vsr_evolution.core.run import RunConfig, evolve
 from vsr_learner.job import LearningResult, run_job
 from vsr_learner.strategies import Teacher, choose
 from vsr_sim import body as vbody

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from vsr_evolution.genotype import random_body
-from vsr_evolution.run import RunConfig
-from vsr_evolution.runlog import read_run, read_runs
+from vsr_evolution.core.genotype import random_body
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.runlog import read_run, read_runs
 from vsr_sim.body import to_text
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from ros_helpers import executable
 
-from vsr_evolution.launch_cli import progress
-from vsr_evolution.settings import settings
+from vsr_evolution.cli.launch import progress
+from vsr_evolution.core.settings import settings
 from vsr_learner.shape import RunShape
 from vsr_msgs.msg import Heartbeat, LearningJob, LearningResult, Run, RunStatus
 from vsr_msgs.srv import EvaluateEpisode

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vsr_evolution.genotype import random_body
+from vsr_evolution.core.genotype import random_body
 from vsr_sim.body import ACTUATORS, EMPTY
 from vsr_sim.tasks import TASKS
 

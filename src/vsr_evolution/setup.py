@@ -7,23 +7,23 @@ package_name = 'vsr_evolution'
 # `ros2 run vsr_evolution <name>` and the console script `vsr-<name>` run the same entry point;
 # scripts/<name> links to the wrapper that ros2 run finds in lib/vsr_evolution/.
 executables = {
-    'evolve': 'vsr_evolution.evolve_cli:main',
-    'launch': 'vsr_evolution.launch_cli:main',
-    'manager': 'vsr_evolution.manager_node:main',
-    'recorder': 'vsr_evolution.recorder_node:main',
-    'bag': 'vsr_evolution.bag_cli:main',
-    'replay': 'vsr_evolution.replay_cli:main',
-    'analyze': 'vsr_evolution.analyze_cli:main',
-    'key': 'vsr_evolution.key_cli:main',
-    'discovery': 'vsr_evolution.discovery_cli:main',
-    'campaign': 'vsr_evolution.campaign_cli:main',
+    'evolve': 'vsr_evolution.cli.evolve:main',
+    'launch': 'vsr_evolution.cli.launch:main',
+    'manager': 'vsr_evolution.nodes.manager:main',
+    'recorder': 'vsr_evolution.nodes.recorder:main',
+    'bag': 'vsr_evolution.cli.bag:main',
+    'replay': 'vsr_evolution.cli.replay:main',
+    'analyze': 'vsr_evolution.cli.analyze:main',
+    'key': 'vsr_evolution.cli.key:main',
+    'discovery': 'vsr_evolution.cli.discovery:main',
+    'campaign': 'vsr_evolution.cli.campaign:main',
 }
 
 setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['presets/*.yaml']},
+    package_data={package_name: ['campaign/presets/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -17,9 +17,9 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from vsr_evolution.launch_cli import BAG, default_slots, the_key
-from vsr_evolution.run import RunConfig
-from vsr_evolution.settings import EXTRA, config_of, ros_yaml, settings, typed
+from vsr_evolution.cli.launch import BAG, default_slots, the_key
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.settings import EXTRA, config_of, ros_yaml, settings, typed
 
 END_GRACE = 10.0             # seconds the recorder has, after the manager exits, to record the run's end
 

@@ -19,11 +19,11 @@ import math
 import sys
 from pathlib import Path
 
-from vsr_evolution import stage_analysis
-from vsr_evolution.analysis import RunSummary, analyze
-from vsr_evolution.campaign import FILE, Campaign, PlannedRun, read
-from vsr_evolution.runlog import RunLog, read_run, read_runs
-from vsr_evolution.stage_analysis import Learning, Relearned
+from vsr_evolution.analysis import stages as stage_analysis
+from vsr_evolution.analysis.evolution import RunSummary, analyze
+from vsr_evolution.campaign.plan import FILE, Campaign, PlannedRun, read
+from vsr_evolution.core.runlog import RunLog, read_run, read_runs
+from vsr_evolution.analysis.stages import Learning, Relearned
 
 
 def summary(name: str, log: RunLog) -> RunSummary:

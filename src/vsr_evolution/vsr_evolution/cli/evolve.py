@@ -15,9 +15,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from vsr_evolution.records import write_generations, write_result
-from vsr_evolution.run import RunConfig, evolve
-from vsr_evolution.settings import config_of, read_params_file
+from vsr_evolution.core.records import write_generations, write_result
+from vsr_evolution.core.run import RunConfig, evolve
+from vsr_evolution.core.settings import config_of, read_params_file
 from vsr_learner.job import run_job
 from vsr_learner.strategies import STRATEGIES
 from vsr_sim.tasks import TASKS

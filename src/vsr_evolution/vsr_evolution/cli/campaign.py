@@ -1,5 +1,5 @@
 """vsr-campaign: the runs of a campaign (a file, or a preset: paper, small, smoke; see
-vsr_evolution.campaign and the README's "Campaigns") on one pool of nodes: one archive,
+vsr_evolution.campaign.plan and the README's "Campaigns") on one pool of nodes: one archive,
 L learners and W simulation workers serve every run, and up to `in_flight` runs (each
 its manager and recorder) are in flight at once, so that the pool keeps busy while a
 run waits at its generation barrier. Each run's files (generations.csv, result.json,
@@ -7,7 +7,7 @@ run.log, its bag, nodes.log; finished.json once its bag is found whole) go to
 DIR/<stage>/<task>/<strategy>/seed<k>/; its
 generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
 A later stage's run starts once the evolution runs whose best bodies it learns on are
-finished (vsr_evolution.campaign says which).
+finished (vsr_evolution.campaign.plan says which).
 DIR/campaign.yaml holds the resolved settings, DIR/analysis/ the figures and tests of
 vsr-analyze at the end.
 One live progress line (runs, jobs, episodes, rate, ETA) goes to the terminal, and the
@@ -36,14 +36,14 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from tqdm import tqdm
 
-from vsr_evolution import analyze_cli
-from vsr_evolution.campaign import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
-from vsr_evolution.launch_cli import (BAG, STOP_GRACE, DiedTooOften, Shared, _executable,
+from vsr_evolution.cli import analyze as analyze_cli
+from vsr_evolution.campaign.plan import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
+from vsr_evolution.cli.launch import (BAG, STOP_GRACE, DiedTooOften, Shared, _executable,
                                       add_discovery_option, default_slots, discovery_server, incomplete,
                                       manager_arguments, recovered, shared_args, stop, the_key,
                                       use_discovery_server)
-from vsr_evolution.runlog import read_run
-from vsr_evolution.settings import EXTRA
+from vsr_evolution.core.runlog import read_run
+from vsr_evolution.core.settings import EXTRA
 from vsr_msgs.msg import CampaignStatus, Run, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import IncompleteBag, check, recover

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import yaml
 
-from vsr_evolution.run import RunConfig
+from vsr_evolution.core.run import RunConfig
 
 # The manager's parameters besides RunConfig's fields, with their defaults.
 # verify: the fraction of results whose best sample is evaluated again (its cost is one

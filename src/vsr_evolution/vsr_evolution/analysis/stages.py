@@ -1,7 +1,7 @@
 """Offline analysis of a campaign's later stages (SPEC.md, Experiments 3-4): the
 potential and transfer of the evolved bodies, and the effectiveness of BO as learning.
 
-Pure like vsr_evolution.analysis (whose colours, names and figure style it shares): it
+Pure like vsr_evolution.analysis.evolution (whose colours, names and figure style it shares): it
 takes plain records, which vsr-analyze reads from the runs' bags, and writes tables,
 figures and the markdown of summary.md's sections.
 """
@@ -12,8 +12,8 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from scipy.stats import kruskal
 
-from vsr_evolution.analysis import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, pairwise, plt
-from vsr_evolution.records import write_csv
+from vsr_evolution.analysis.evolution import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, pairwise, plt
+from vsr_evolution.core.records import write_csv
 from vsr_sim.tasks import TASKS
 
 
@@ -213,7 +213,7 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
 
 def _pairs(learning: list[Learning], task: str, budget: int) -> list[dict]:
     """The methods' pairwise tests of a task's best q so far, after `budget` samples and at
-    the end (vsr_evolution.analysis.pairwise, BH per task and iteration)."""
+    the end (vsr_evolution.analysis.evolution.pairwise, BH per task and iteration)."""
     curves = {method: best_so_far(mine) for method in METHODS
               if (mine := [b for b in learning if b.method == method])}
     end = max(curve.shape[1] for curve in curves.values())

@@ -30,10 +30,10 @@ from typing import Callable
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from vsr_evolution.evolve_cli import parse_run_args, run_parser
-from vsr_evolution.run import RunConfig
-from vsr_evolution.runlog import RunLog, read_run
-from vsr_evolution.settings import EXTRA
+from vsr_evolution.cli.evolve import parse_run_args, run_parser
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.runlog import RunLog, read_run
+from vsr_evolution.core.settings import EXTRA
 from vsr_msgs.msg import Run, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import IncompleteBag, check, recover

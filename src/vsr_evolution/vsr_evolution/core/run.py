@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from vsr_evolution.genotype import diversity, mutate, mutate_theta, random_body
+from vsr_evolution.core.genotype import diversity, mutate, mutate_theta, random_body
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
 from vsr_learner.archive import Archive

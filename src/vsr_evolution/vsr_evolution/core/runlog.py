@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-from vsr_evolution.run import GenerationStats, RunConfig
+from vsr_evolution.core.run import GenerationStats, RunConfig
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run, RunExtras
 from vsr_msgs_py import topics

@@ -8,7 +8,7 @@ import csv
 import json
 from pathlib import Path
 
-from vsr_evolution.run import GenerationStats, RunResult
+from vsr_evolution.core.run import GenerationStats, RunResult
 
 GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes")
 

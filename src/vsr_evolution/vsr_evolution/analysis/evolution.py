@@ -17,7 +17,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.stats import false_discovery_control, mannwhitneyu  # noqa: E402
 
-from vsr_evolution.records import write_csv  # noqa: E402
+from vsr_evolution.core.records import write_csv  # noqa: E402
 from vsr_learner.strategies import PAPER_NAMES, STRATEGIES  # noqa: E402
 from vsr_sim.body import active_rate, compactness, validate  # noqa: E402
 
@@ -35,7 +35,7 @@ class RunSummary:
     seed: int
     q_star: float
     best_body: np.ndarray
-    generations: list = field(default_factory=list)   # vsr_evolution.run.GenerationStats
+    generations: list = field(default_factory=list)   # vsr_evolution.core.run.GenerationStats
 
 
 def analyze(runs: list[RunSummary], out: Path) -> list[Path]:

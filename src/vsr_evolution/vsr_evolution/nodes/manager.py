@@ -37,10 +37,10 @@ from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from vsr_evolution.records import write_generations, write_result
-from vsr_evolution.run import RunConfig, evolve
-from vsr_evolution.runlog import RunLog, read_run
-from vsr_evolution.settings import config_of, settings
+from vsr_evolution.core.records import write_generations, write_result
+from vsr_evolution.core.run import RunConfig, evolve
+from vsr_evolution.core.runlog import RunLog, read_run
+from vsr_evolution.core.settings import config_of, settings
 from vsr_learner.job import LearningResult, episode_task
 from vsr_learner.learner_node import Workers
 from vsr_msgs.action import Learn

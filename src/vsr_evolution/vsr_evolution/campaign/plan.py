@@ -2,7 +2,7 @@
 paper), read from a YAML file whose every key is checked before anything starts.
 
 Pure: the file's settings, the presets shipped with the package, the runs they make and
-the folder of each. vsr-campaign (campaign_cli) runs them on one pool of nodes.
+the folder of each. vsr-campaign runs them on one pool of nodes.
 
     tasks: [simple, carry]            # any of vsr_sim.tasks.TASKS
     strategies: [no-bo, best-many]    # any of the 9 approaches
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import yaml
 
-from vsr_evolution.run import RunConfig
-from vsr_evolution.settings import DEFAULTS, ros_yaml, typed
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.settings import DEFAULTS, ros_yaml, typed
 from vsr_learner.strategies import STRATEGIES
 from vsr_sim.body import parse as parse_body, to_text
 from vsr_sim.tasks import STATIC, TASKS
@@ -250,7 +250,7 @@ def preset(name: str) -> Campaign:
     """A campaign shipped with the package (PRESETS)."""
     if name not in PRESETS:
         raise ValueError(f"no preset {name!r}; the presets are {', '.join(PRESETS)}")
-    text = resources.files("vsr_evolution").joinpath("presets", f"{name}.yaml").read_text()
+    text = resources.files("vsr_evolution").joinpath("campaign", "presets", f"{name}.yaml").read_text()
     return parse(ros_yaml(text), f"preset {name}")
 
 

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from vsr_evolution.runlog import read_run
+from vsr_evolution.core.runlog import read_run
 from vsr_learner.job import LearningJob, episode_task
 from vsr_sim.episode import Arena
 

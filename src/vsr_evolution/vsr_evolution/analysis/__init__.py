@@ -1,0 +1,1 @@
+"""Offline analysis of runs and campaigns: the evolution's figures and tests, the later stages'."""

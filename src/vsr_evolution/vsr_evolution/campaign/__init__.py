@@ -1,0 +1,1 @@
+"""Campaigns: the plan of runs of the paper's experiments, from a file or a preset."""
