@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from ament_index_python.packages import get_package_share_directory
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
@@ -204,7 +205,7 @@ def test_messages_in_file_then_log_time_order(tmp_path):
 
 def test_schema_is_msg_text_then_dependencies():
     encoding, text = bag.message_definition('vsr_msgs/msg/LearningResult')
-    share = Path(bag.get_package_share_directory('vsr_msgs')) / 'msg'
+    share = Path(get_package_share_directory('vsr_msgs')) / 'msg'
     assert encoding == 'ros2msg'
     assert text == ((share / 'LearningResult.msg').read_text() + '\n' + '=' * 80 +
                     '\nMSG: vsr_msgs/Sample\n' + (share / 'Sample.msg').read_text())

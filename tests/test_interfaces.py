@@ -12,8 +12,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from vsr_msgs.msg import Body, Heartbeat, Task
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import (body_from_msg, body_to_msg, leading_fields, parameters_from_msg, result_fields,
-                                 run_fields, run_to_msg, result_to_msg, samples_from_msgs, task_fields, task_to_msg)
+from vsr_msgs_py.cdr import leading_fields
+from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields, run_fields, run_to_msg,
+                                 result_to_msg, samples_from_msgs, task_fields, task_to_msg)
 from vsr_evolution.core.run import RunConfig
 from vsr_learner.job import LearningResult
 from vsr_sim import body as vbody

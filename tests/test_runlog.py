@@ -29,7 +29,7 @@ def write_bag(path, results=RESULTS, copies=(), hashes=None, extras=()):
         kinds = ((topics.RUN, "Run"), (topics.GENERATION, "Generation"), (topics.RESULTS, "LearningResult"),
                  (topics.GENERATION_STATS, "GenerationStats")) + ((topics.RUN_EXTRAS, "RunExtras"),) * bool(extras)
         for topic, kind in kinds:
-            bag.add_topic(topic, f"vsr_msgs/msg/{kind}", _hash=(hashes or {}).get(topic))
+            bag.add_topic(topic, f"vsr_msgs/msg/{kind}", hash_string=(hashes or {}).get(topic))
         time = iter(range(1, 10**6))
         write = lambda topic, msg: bag.write(topic, serialize_message(msg), next(time))   # noqa: E731
         write(topics.RUN, run_to_msg(RUN, CONFIG))

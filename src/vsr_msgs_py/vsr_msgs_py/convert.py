@@ -5,38 +5,12 @@ dependencies must not form a cycle): core objects go in by their attributes, and
 out as numpy arrays or as keyword arguments of the core's constructors. Every
 conversion from a message raises ValueError naming the field that is wrong.
 """
-import math
-import struct
-from datetime import timedelta
-
 import numpy as np
-from rclpy.exceptions import InvalidServiceNameException, InvalidTopicNameException
-from rclpy.validate_full_topic_name import validate_full_topic_name
 
 from vsr_msgs.msg import (Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, RunExtras,
                           Sample, Task)
 
 BODY_SIDE = 5
-MAX_NAME = 200               # characters of a server name: actions add up to 33 to it, DDS allows 255
-
-
-def server_name(name: str) -> str:
-    """A fully qualified ROS name that a client can be made for (a heartbeat's server)."""
-    if len(name) > MAX_NAME:
-        raise ValueError(f"server name of {len(name)} characters (at most {MAX_NAME})")
-    try:
-        validate_full_topic_name(name, is_service=True)
-    except (InvalidServiceNameException, InvalidTopicNameException) as error:
-        raise ValueError(f"server name {name[:60]!r} is not a fully qualified ROS name") from error
-    return name
-
-
-def seconds(value: float) -> str:
-    """A duration from the wire as [D days, ]H:MM:SS, or ? if it cannot be one (NaN,
-    infinite, negative or beyond a thousand years)."""
-    if not math.isfinite(value) or not 0 <= value < 3e10:
-        return "?"
-    return str(timedelta(seconds=round(value)))
 
 
 def body_to_msg(body) -> Body:
@@ -169,17 +143,3 @@ def stats_to_msg(run: str, stats) -> GenerationStats:
     """A finished generation's figures (the core's GenerationStats) as a message."""
     return _with_run(GenerationStats, run, stats)
 
-
-def leading_fields(data: bytes, numbers: int = 0) -> tuple:
-    """The run id of a serialized run message and its next `numbers` uint32 fields, read
-    from the CDR bytes without decoding the rest (a result carries every sample). `run`
-    is the first field: after the 4-byte encapsulation header, a uint32 length with the
-    NUL, then the bytes; the uint32s are aligned to 4 from the end of the header.
-    ValueError if the bytes cannot be such a message."""
-    try:
-        order = "<" if data[1] & 1 else ">"          # the odd encapsulation kinds are little-endian
-        (length,) = struct.unpack_from(order + "I", data, 4)
-        after = 4 + -(-(4 + length) // 4) * 4
-        return (data[8:8 + length - 1].decode(), *struct.unpack_from(order + "I" * numbers, data, after))
-    except (IndexError, struct.error, UnicodeDecodeError) as error:
-        raise ValueError(f"not a serialized message that starts with a run id ({error})") from None

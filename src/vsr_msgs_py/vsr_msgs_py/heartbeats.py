@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import server_name
+from vsr_msgs_py.names import server_name
 from vsr_msgs_py.spin import until_shutdown
 from vsr_msgs_py.trust import Trust
 

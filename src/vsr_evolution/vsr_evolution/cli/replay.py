@@ -13,12 +13,15 @@ import sys
 import time
 from pathlib import Path
 
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from vsr_evolution.core.runlog import read_run
 from vsr_learner.job import LearningJob, episode_task
 from vsr_sim.episode import Arena
 
 MAX_PAUSE = 5.0              # seconds: a longer pause in a recording (a resumed run's downtime) is played as this
 ACK_TIMEOUT = 5.0            # seconds play waits, at its end, for subscribers to take what it published
+KEPT = 1000                  # messages a publisher keeps for late subscribers (a generation's results)
 
 
 def replay_robot(options) -> int:
@@ -45,12 +48,26 @@ def replay_robot(options) -> int:
     return 0 if same else 1
 
 
+def adapted_qos(offered: list[dict]) -> QoSProfile:
+    """QoS that matches every offered profile (qos_dict()s of a bag) and loses nothing they keep:
+    reliable and transient-local where all of them are, as rosbag2's adaptive QoS; endpoint
+    QoS does not tell the depth, so up to KEPT messages are kept."""
+    def every(policy, value):
+        return bool(offered) and all(q.get(policy) == value for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=KEPT,
+                      reliability=ReliabilityPolicy.RELIABLE if every("reliability", "reliable")
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if every("durability", "transient_local")
+                      else DurabilityPolicy.VOLATILE)
+
+
 def play(options) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
 
-    from vsr_msgs_py.bag import adapted_qos, check, messages, message_type
+    from vsr_msgs_py.bag import check, messages
+    from vsr_msgs_py.interfaces import message_type
 
     info = check(options.bag)
     wanted = options.topics or sorted(info.topics)

@@ -25,7 +25,8 @@ from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run, RunExtras
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import check, messages, type_hash
-from vsr_msgs_py.convert import body_from_msg, leading_fields, result_fields, run_fields
+from vsr_msgs_py.cdr import leading_fields
+from vsr_msgs_py.convert import body_from_msg, result_fields, run_fields
 
 TYPES = {topics.RUN: Run, topics.RUN_EXTRAS: RunExtras, topics.GENERATION: Generation, topics.RESULTS: ResultMsg,
          topics.GENERATION_STATS: StatsMsg}

@@ -25,8 +25,10 @@ from rclpy.serialization import deserialize_message
 from vsr_learner.shape import RunShape
 from vsr_msgs.msg import Run
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import BagWriter, message_type, qos_dict
-from vsr_msgs_py.convert import body_from_msg, leading_fields, result_fields
+from vsr_msgs_py.bag import BagWriter, qos_dict
+from vsr_msgs_py.cdr import leading_fields
+from vsr_msgs_py.convert import body_from_msg, result_fields
+from vsr_msgs_py.interfaces import message_type
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
