@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vsr_learner.bo import BOSettings, Posterior, Samples, learn, suggest
+from vsr_learner.bo import BOSettings, Learning, Posterior, Samples, learn, suggest
 from vsr_sim.brain import check_parameters
 
 SETTINGS = BOSettings()
@@ -61,7 +61,7 @@ def test_learn_evaluates_initial_samples_first_and_returns_the_best():
         seen.append(x.copy())
         return -float(np.sum((x - 0.7) ** 2))
 
-    samples = learn(evaluate, 6, initial, settings, np.random.default_rng(3))
+    samples = learn(evaluate, Learning(6, initial, settings, np.random.default_rng(3)))
     assert len(samples.q) == 12 and len(seen) == 12
     for i in range(3):
         assert np.array_equal(seen[i], initial[i])
@@ -71,14 +71,14 @@ def test_learn_evaluates_initial_samples_first_and_returns_the_best():
 
 def test_without_initial_samples_the_first_n0_are_random():
     settings = BOSettings(n_final=10, n_0=4)
-    samples = learn(lambda x: float(x.sum()), 5, [], settings, np.random.default_rng(4))
+    samples = learn(lambda x: float(x.sum()), Learning(5, [], settings, np.random.default_rng(4)))
     expected = np.random.default_rng(4).random((4, 5))
     assert np.array_equal(np.array(samples.X[:4]), expected)
 
 
 def test_no_bo_draws_every_sample_at_random():
     settings = BOSettings(n_final=10, n_0=4)
-    samples = learn(lambda x: float(x.sum()), 5, [], settings, np.random.default_rng(5), use_bo=False)
+    samples = learn(lambda x: float(x.sum()), Learning(5, [], settings, np.random.default_rng(5), use_bo=False))
     assert np.array_equal(np.array(samples.X), np.random.default_rng(5).random((10, 5)))
 
 
@@ -88,9 +88,42 @@ def test_bo_beats_random_search_on_a_smooth_function():
     def evaluate(x):
         return -float(np.sum((x - 0.3) ** 2))
 
-    bo = [learn(evaluate, 4, [], settings, np.random.default_rng(s)).best()[1] for s in range(3)]
-    rs = [learn(evaluate, 4, [], settings, np.random.default_rng(s), use_bo=False).best()[1] for s in range(3)]
+    bo = [learn(evaluate, Learning(4, [], settings, np.random.default_rng(s))).best()[1] for s in range(3)]
+    rs = [learn(evaluate, Learning(4, [], settings, np.random.default_rng(s), use_bo=False)).best()[1]
+          for s in range(3)]
     assert np.mean(bo) > np.mean(rs)
+
+
+def test_ask_and_tell_take_turns_until_the_budget_is_spent():
+    learning = Learning(3, [], BOSettings(n_final=3, n_0=2), np.random.default_rng(6))
+    with pytest.raises(RuntimeError, match=r"tell\(\) without ask\(\)"):
+        learning.tell(0.0)
+    x = learning.ask()
+    with pytest.raises(RuntimeError, match=r"ask\(\) twice without tell\(\)"):
+        learning.ask()
+    learning.tell(float(x.sum()))
+    while not learning.done:
+        learning.tell(float(learning.ask().sum()))
+    assert len(learning.samples.q) == 3 and not learning.next_is_suggestion
+    with pytest.raises(RuntimeError, match=r"tell\(\) after the budget is spent"):
+        learning.tell(0.0)
+    with pytest.raises(RuntimeError, match=r"ask\(\) after the budget is spent"):
+        learning.ask()
+
+
+@pytest.mark.parametrize("initial,use_bo,expected", [
+    ([], True, [False, False, True, True]),                 # n_0 = 2 random samples first
+    ([np.full(3, 0.5)], True, [False, True, True, True]),   # L_0 instead of them
+    ([], False, [False] * 4),
+    ([np.full(3, 0.5)], False, [False] * 4),
+])
+def test_samples_after_n0_or_l0_are_suggestions_and_without_bo_none_are(initial, use_bo, expected):
+    learning = Learning(3, initial, BOSettings(n_final=4, n_0=2), np.random.default_rng(7), use_bo=use_bo)
+    suggestions = []
+    while not learning.done:
+        suggestions.append(learning.next_is_suggestion)
+        learning.tell(float(learning.ask().sum()))
+    assert suggestions == expected
 
 
 @pytest.mark.parametrize("kwargs,message", [
@@ -111,7 +144,7 @@ def test_bad_parameters_are_named():
     with pytest.raises(ValueError, match="box"):
         check_parameters(np.full(5, 2.0), 5)
     with pytest.raises(ValueError, match="exceed n_final"):
-        learn(lambda x: 0.0, 2, [np.zeros(2)] * 3, BOSettings(n_final=2, n_0=1), np.random.default_rng())
+        Learning(2, [np.zeros(2)] * 3, BOSettings(n_final=2, n_0=1), np.random.default_rng())
 
 
 def test_samples_best_takes_the_first_of_equals():

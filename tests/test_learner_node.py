@@ -101,7 +101,7 @@ def test_learner_node(ros_context, executor):
 
 @pytest.mark.slow
 def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor):
-    """BO steps of 15 s (a test-only delay) leave the heartbeats alone; SIGSTOP silences them."""
+    """Asks of the BO of 15 s each (a test-only delay) leave the heartbeats alone; SIGSTOP silences them."""
     processes = [start([executable("vsr-worker"), "--name", "busy_test_worker"]),
                  start([executable("vsr-learner"), "--name", "busy_learner"], env={"VSR_TEST_STEP_DELAY": "15"})]
     try:
@@ -114,11 +114,11 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
         client = ActionClient(node, Learn, "/busy_learner/learn")
         assert client.wait_for_server(timeout_sec=60)
         job = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
-                          settings=BOSettings(n_final=1, n_0=1), strategy="individual")
+                          settings=BOSettings(n_final=2, n_0=1), strategy="individual")
         started = time.monotonic()
         answer = learn(executor, client, job_to_msg(job, "busy-test"))
         during = [t for t in heard if t >= started] + [time.monotonic()]
-        assert time.monotonic() - started >= 30                      # two steps of 15 s
+        assert time.monotonic() - started >= 30                      # two asks of 15 s: theta, a suggestion
         assert np.array_equal(result_fields(answer.result)["q"], run_job(job).q)
         assert max(np.diff(during)) < topics.HEARTBEAT_PERIOD * 3, np.diff(during)
         assert "/busy_learner/learn" in servers.alive()

@@ -5,7 +5,7 @@ The posterior is scikit-learn's GaussianProcessRegressor with a fixed Matern 5/2
 analytic gradient: at d = 321 numerical gradients cost more than the episode they pick.
 """
 from dataclasses import dataclass, field
-from typing import Callable, Generator
+from typing import Callable
 
 import numpy as np
 from scipy.linalg import cho_solve
@@ -135,47 +135,63 @@ class Samples:
         return self.X[i], self.q[i]
 
 
-def learning(d: int, initial: list[np.ndarray], settings: BOSettings, rng: np.random.Generator,
-             use_bo: bool = True) -> Generator[np.ndarray, float, Samples]:
-    """One BO run as a generator: it yields each sample to evaluate, is sent back its q,
-    and returns the Samples. A learner node drives many at once, one per body in flight.
+class Learning:
+    """One BO run as an ask/tell object: `ask()` gives the next sample to evaluate, `tell(q)`
+    its quality, until `done`. A learner node holds many at once, one per body in flight.
 
     L_0 (`initial`) is evaluated first. Without it (generation 0) the first n_0 samples
     are uniformly random. With use_bo False (the No-BO baseline) every sample after L_0
     is uniformly random.
     """
-    if len(initial) > settings.n_final:
-        raise ValueError(f"{len(initial)} initial samples exceed n_final={settings.n_final}")
-    initial = [check_parameters(x, d) for x in initial]
-    samples = Samples()
-    for x in initial:
-        samples.add(x, (yield x))
-    while len(samples.q) < settings.n_final:
-        if suggests(len(samples.q), len(initial), settings, use_bo):
-            x = suggest(np.array(samples.X), np.array(samples.q), settings, rng)
+
+    def __init__(self, d: int, initial: list[np.ndarray], settings: BOSettings, rng: np.random.Generator,
+                 use_bo: bool = True):
+        if len(initial) > settings.n_final:
+            raise ValueError(f"{len(initial)} initial samples exceed n_final={settings.n_final}")
+        self.initial = [check_parameters(x, d) for x in initial]
+        self.d, self.settings, self.rng, self.use_bo = d, settings, rng, use_bo
+        self.samples = Samples()
+        self.asked: np.ndarray | None = None        # the sample asked for and not yet told
+
+    @property
+    def done(self) -> bool:
+        """True once all n_final samples are evaluated."""
+        return len(self.samples.q) >= self.settings.n_final
+
+    @property
+    def next_is_suggestion(self) -> bool:
+        """True if the next `ask()` is a GP suggestion (seconds of work); the others cost nothing."""
+        told = len(self.samples.q)
+        return self.use_bo and (len(self.initial) or self.settings.n_0) <= told < self.settings.n_final
+
+    def ask(self) -> np.ndarray:
+        """The next sample to evaluate: from L_0, a GP suggestion, or uniformly random."""
+        if self.done:
+            raise RuntimeError(f"ask() after the budget is spent: all {self.settings.n_final} samples are told")
+        if self.asked is not None:
+            raise RuntimeError("ask() twice without tell(): tell the q of the sample asked for first")
+        told = len(self.samples.q)
+        if told < len(self.initial):
+            x = self.initial[told]
+        elif self.next_is_suggestion:
+            x = suggest(np.array(self.samples.X), np.array(self.samples.q), self.settings, self.rng)
         else:
-            x = rng.random(d)
-        samples.add(x, (yield x))
-    return samples
+            x = self.rng.random(self.d)
+        self.asked = x
+        return x
+
+    def tell(self, q: float) -> None:
+        """The q of the sample last asked for."""
+        if self.done:
+            raise RuntimeError(f"tell() after the budget is spent: all {self.settings.n_final} samples are told")
+        if self.asked is None:
+            raise RuntimeError("tell() without ask(): there is no sample waiting for its q")
+        self.samples.add(self.asked, q)
+        self.asked = None
 
 
-def suggests(done: int, initial: int, settings: BOSettings, use_bo: bool = True) -> bool:
-    """True if `learning`'s next sample, after `done` evaluated of which `initial` were
-    L_0, is a GP suggestion (seconds of work); the others cost nothing."""
-    return use_bo and (initial or settings.n_0) <= done < settings.n_final
-
-
-def learn(evaluate: Callable[[np.ndarray], float], d: int, initial: list[np.ndarray],
-          settings: BOSettings, rng: np.random.Generator, use_bo: bool = True) -> Samples:
-    """The BO run of `learning`, with `evaluate(x) -> q` run here for every sample."""
-    return drive(learning(d, initial, settings, rng, use_bo), evaluate)
-
-
-def drive(run: Generator[np.ndarray, float, Samples], evaluate: Callable[[np.ndarray], float]) -> Samples:
-    """Run a `learning` generator to its end, evaluating each sample it yields."""
-    x = next(run)
-    while True:
-        try:
-            x = run.send(evaluate(x))
-        except StopIteration as done:
-            return done.value
+def learn(evaluate: Callable[[np.ndarray], float], learning: Learning) -> Samples:
+    """The samples of `learning` run to its end, with `evaluate(x) -> q` run here for every sample."""
+    while not learning.done:
+        learning.tell(evaluate(learning.ask()))
+    return learning.samples

@@ -9,7 +9,7 @@ from typing import Callable
 
 import numpy as np
 
-from vsr_learner.bo import BOSettings, drive, learning
+from vsr_learner.bo import BOSettings, Learning, learn
 from vsr_sim.episode import Arena
 from vsr_sim.seeding import stream
 from vsr_sim.tasks import Task, catch_offset
@@ -56,13 +56,13 @@ class LearningResult:
 
 def run_job(job: LearningJob, evaluate: Callable[[np.ndarray], float] | None = None) -> LearningResult:
     """Learn one body's brain; `evaluate(parameters)` runs an episode, by default here."""
-    samples = drive(job_learning(job), evaluate or _local_episodes(job))
+    samples = learn(evaluate or _local_episodes(job), job_learning(job))
     return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
 
 
-def job_learning(job: LearningJob, initial: tuple | None = None):
-    """The job's BO run as a `learning` generator, from `initial` (default: job.initial)."""
-    return learning(job.task.parameter_count, list(job.initial if initial is None else initial),
+def job_learning(job: LearningJob, initial: tuple | None = None) -> Learning:
+    """The job's BO run, from `initial` (default: job.initial)."""
+    return Learning(job.task.parameter_count, list(job.initial if initial is None else initial),
                     job.settings, stream(job.seed, job.generation, job.robot, "bo"), job.use_bo)
 
 

@@ -5,7 +5,7 @@ import csv
 
 from tqdm import tqdm
 
-from vsr_learner.bo import BOSettings, learn
+from vsr_learner.bo import BOSettings, Learning, learn
 from vsr_sim.episode import Arena
 from vsr_sim.episode_cli import body_argument
 from vsr_sim.seeding import stream
@@ -39,8 +39,8 @@ def main(argv=None) -> int:
         bar.update()
         return q
 
-    samples = learn(evaluate, task.parameter_count, [], settings, stream(options.seed, "bo"),
-                    use_bo=not options.no_bo)
+    samples = learn(evaluate, Learning(task.parameter_count, [], settings, stream(options.seed, "bo"),
+                                       use_bo=not options.no_bo))
     bar.close()
     if options.out:
         with open(options.out, "w", newline="") as f:

@@ -2,27 +2,23 @@
 their episodes evaluated by the simulation workers it hears from.
 
 It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
-time (more are rejected, so the manager offers them elsewhere). Each goal runs the
-core's BO (`job_learning`) as a generator: a sample goes to a free worker, its q comes
-back, the generator gives the next sample. GP suggestions (seconds each with the
-paper's budget) run one at a time on a thread of their own, so the executor goes on with
-the other jobs' episodes meanwhile; the other steps cost nothing and run at once.
+time (more are rejected, so the manager offers them elsewhere). Each goal asks the
+core's BO (`job_learning`) for a sample, has a free worker evaluate it, and tells the BO
+its q. GP suggestions (seconds each with the paper's budget) run one at a time on a
+thread of their own, so the executor goes on with the other jobs' episodes meanwhile;
+the other samples cost nothing and are asked for at once.
 Heartbeats go from a thread of their own: a busy learner is never taken for gone.
 Social learners first fetch L_0 from the sample archive; a request it does not answer
 in ARCHIVE_TIMEOUT is sent again (an archive may be restarted), and a job whose teachers
 do not come in --patience seconds is aborted (so a job of a run the archive never heard
-of frees its slot). Job feedback goes out once per FEEDBACK_PERIOD at most. Workers are
-found by their heartbeats; a learner sends each worker one episode at a time, so faster
-workers get more, and an episode held by a worker that falls silent is sent again to
-another. Goals, answers and heartbeats must be signed
+of frees its slot). Job feedback goes out once per FEEDBACK_PERIOD at most. Episodes go
+to the workers through vsr_sim's `Workers`. Goals, answers and heartbeats must be signed
 with the deployment key; goals are never cancelled (a cancel could come from anyone,
 and the manager never cancels: a job it no longer needs ends as a duplicate).
 """
 import argparse
 import os
 import time
-import zlib
-from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -31,7 +27,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
-from vsr_learner.bo import BOSettings, suggests
+from vsr_learner.bo import BOSettings, Learning
 from vsr_learner.job import LearningJob, LearningResult, episode_task, job_learning
 from vsr_learner.strategies import SOCIAL, check_strategy
 from vsr_msgs.action import Learn
@@ -39,18 +35,18 @@ from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import (body_to_msg, job_fields, parameters_from_msg, result_to_msg,
                                  task_fields, task_to_msg)
-from vsr_msgs_py.heartbeats import Servers, send_heartbeats
+from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
 from vsr_sim.tasks import Task
+from vsr_sim.workers import Workers
 
-# Test-only: seconds every BO step sleeps first, on the BO thread (a learner whose steps are slow).
+# Test-only: seconds every ask of the BO sleeps first, on the BO thread (a learner whose steps are slow).
 STEP_DELAY = float(os.environ.get("VSR_TEST_STEP_DELAY", "0"))
 ARCHIVE_RETRY = 0.2          # seconds between asks while the previous generation completes
 ARCHIVE_TIMEOUT = 10.0       # seconds an archive request may go unanswered before it is sent again
-REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
 FEEDBACK_PERIOD = 1.0        # seconds between a job's feedback messages (one per episode cost the manager
                              # a wake-up per episode: bench/scale.py)
 
@@ -62,79 +58,6 @@ def job_from_msg(msg) -> LearningJob:
     fields["body"] = validate(fields["body"])
     return LearningJob(task=Task(**task_fields(msg.task)),
                        settings=BOSettings(n_final=msg.n_final, n_0=msg.n_0), **fields)
-
-
-class Workers:
-    """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
-    episode from us."""
-
-    def __init__(self, node: Node, trust: Trust, group):
-        self.node, self.trust, self.group = node, trust, group
-        self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
-        self.clients: dict = {}            # service name -> client
-        self.ready: list = []              # the names of those whose service was matched once
-        self.holding: dict = {}            # service name -> (request, future) or None
-        self.queue: deque = deque()
-        self.turn = zlib.crc32(node.get_name().encode())
-        node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
-
-    def evaluate(self, request) -> Future:
-        future = Future()
-        self.queue.append((self.trust.sign(request), future))
-        self.dispatch()
-        return future
-
-    def refresh(self) -> None:
-        names, restarted = self.heard.alive(), self.heard.restarted()
-        for name in set(self.clients) - (names - restarted):    # gone: its episode goes to another
-            held = self.holding.pop(name)
-            if held is not None and not held[1].done():
-                self.queue.appendleft(held)
-            self.node.destroy_client(self.clients.pop(name))
-            self.ready = [n for n in self.ready if n != name]
-            self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
-                                           f"its episode goes to another")
-        for name in names - set(self.clients):
-            self.clients[name] = self.node.create_client(EvaluateEpisode, name, qos_profile=topics.SERVICE_QOS,
-                                                         callback_group=self.group)
-            self.holding[name] = None
-            self.node.get_logger().info(f"worker {name} joined")
-        self.ready = [name for name, client in self.clients.items()     # a graph query: costly, asked once
-                      if name in self.ready or client.service_is_ready()]
-        self.dispatch()
-
-    def dispatch(self) -> None:
-        """Round robin over the free workers from the one after the last served, starting
-        where the node's name says: learners that heard the workers in the same order
-        would otherwise all crowd the first ones (bench/scale.py)."""
-        names = self.ready
-        start = self.turn
-        for k in range(len(names)):
-            if not self.queue:
-                return
-            name = names[(start + k) % len(names)]
-            if self.holding[name] is None:
-                item = self.queue.popleft()
-                self.holding[name] = item
-                self.turn = start + k + 1
-                self.clients[name].call_async(item[0]).add_done_callback(
-                    lambda call, n=name, i=item: self.done(n, i, call))
-
-    def done(self, name: str, item, call) -> None:
-        if self.holding.get(name) is item:
-            self.holding[name] = None
-        request, future = item
-        response = call.result()
-        if response is not None and not self.trust.signed(response, f"an answer of worker {name}", request):
-            response = None
-        if not future.done():
-            if response is None:
-                self.queue.appendleft(item)
-            elif not response.success:
-                future.set_exception(ValueError(f"worker {name} rejected an episode: {response.message}"))
-            else:
-                future.set_result(response.q)
-        self.dispatch()
 
 
 class Learner(Node):
@@ -188,53 +111,40 @@ class Learner(Node):
         teachers, initial = (), job.initial
         if job.strategy in SOCIAL and job.generation > 0:
             teachers, initial = await self._teachers(run_id, job)
-        run_ = job_learning(job, initial)
-
-        def slow(done: int) -> bool:
-            return suggests(done, len(initial), job.settings, job.use_bo)
-        _, x = await self._step(lambda: next(run_), slow(0))
-        index, best, told = 0, -np.inf, time.monotonic()
-        while True:
+        learning = job_learning(job, initial)
+        best, told = -np.inf, time.monotonic()
+        while not learning.done:
+            index = len(learning.samples.q)
+            x = await self._ask(learning)
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
             q = await self.workers.evaluate(request)
-            index, best = index + 1, max(best, q)
+            learning.tell(q)
+            best = max(best, q)
             if time.monotonic() - told >= FEEDBACK_PERIOD:
-                goal_handle.publish_feedback(Learn.Feedback(samples_done=index, best_q=best))
+                goal_handle.publish_feedback(Learn.Feedback(samples_done=index + 1, best_q=best))
                 told = time.monotonic()
-            done, x = await self._step(lambda: run_.send(q), slow(index))
-            if done:
-                samples = x
-                break
         goal_handle.succeed()
+        samples = learning.samples
         result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
         return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)))
 
-    async def _step(self, step, slow: bool) -> tuple[bool, object]:
-        """(False, what `step()` gives) or (True, the value it finished with). A slow step
-        (a GP suggestion) is computed on the BO thread while this job waits; the others
-        here, at once (a round trip through the thread costs the executor a wake-up)."""
-        def work():
-            try:
-                return False, step()
-            except StopIteration as finished:
-                return True, finished.value
-        if not (slow or STEP_DELAY):
-            return work()
+    async def _ask(self, learning: Learning) -> np.ndarray:
+        """The job's next sample. A GP suggestion is computed on the BO thread while this job
+        waits; the others here, at once (a round trip through the thread costs the executor a wake-up)."""
+        if not (learning.next_is_suggestion or STEP_DELAY):
+            return learning.ask()
         future = Future()
 
         def on_thread():
             time.sleep(STEP_DELAY)
             try:
-                future.set_result(work())
-            except Exception as error:           # raised in the job, as if it ran here
-                future.set_result((None, error))
+                future.set_result(learning.ask())
+            except Exception as error:           # raised in the job by the await below
+                future.set_exception(error)
             self.wake.trigger()
         self.bo.submit(on_thread)
-        done, value = await future
-        if done is None:
-            raise value
-        return done, value
+        return await future
 
     def destroy_node(self) -> None:
         self.bo.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,91 @@
+"""The client of the simulation workers (worker_node): episodes are sent to the workers
+heard on /vsr/heartbeats/workers, one at a time to each, so faster workers get more; an
+episode held by a worker that falls silent (or starts again) is sent again to another.
+Requests go signed with the deployment key; an answer not signed counts as none (the
+episode is sent again).
+"""
+import zlib
+from collections import deque
+
+from rclpy.node import Node
+from rclpy.task import Future
+
+from vsr_msgs.srv import EvaluateEpisode
+from vsr_msgs_py import topics
+from vsr_msgs_py.heartbeats import Servers
+from vsr_msgs_py.trust import Trust
+
+REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
+
+
+class Workers:
+    """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
+    episode from us."""
+
+    def __init__(self, node: Node, trust: Trust, group):
+        self.node, self.trust, self.group = node, trust, group
+        self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
+        self.clients: dict = {}            # service name -> client
+        self.ready: list = []              # the names of those whose service was matched once
+        self.holding: dict = {}            # service name -> (request, future) or None
+        self.queue: deque = deque()
+        self.turn = zlib.crc32(node.get_name().encode())
+        node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
+
+    def evaluate(self, request) -> Future:
+        future = Future()
+        self.queue.append((self.trust.sign(request), future))
+        self.dispatch()
+        return future
+
+    def refresh(self) -> None:
+        names, restarted = self.heard.alive(), self.heard.restarted()
+        for name in set(self.clients) - (names - restarted):    # gone: its episode goes to another
+            held = self.holding.pop(name)
+            if held is not None and not held[1].done():
+                self.queue.appendleft(held)
+            self.node.destroy_client(self.clients.pop(name))
+            self.ready = [n for n in self.ready if n != name]
+            self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
+                                           f"its episode goes to another")
+        for name in names - set(self.clients):
+            self.clients[name] = self.node.create_client(EvaluateEpisode, name, qos_profile=topics.SERVICE_QOS,
+                                                         callback_group=self.group)
+            self.holding[name] = None
+            self.node.get_logger().info(f"worker {name} joined")
+        self.ready = [name for name, client in self.clients.items()     # a graph query: costly, asked once
+                      if name in self.ready or client.service_is_ready()]
+        self.dispatch()
+
+    def dispatch(self) -> None:
+        """Round robin over the free workers from the one after the last served, starting
+        where the node's name says: learners that heard the workers in the same order
+        would otherwise all crowd the first ones (bench/scale.py)."""
+        names = self.ready
+        start = self.turn
+        for k in range(len(names)):
+            if not self.queue:
+                return
+            name = names[(start + k) % len(names)]
+            if self.holding[name] is None:
+                item = self.queue.popleft()
+                self.holding[name] = item
+                self.turn = start + k + 1
+                self.clients[name].call_async(item[0]).add_done_callback(
+                    lambda call, n=name, i=item: self.done(n, i, call))
+
+    def done(self, name: str, item, call) -> None:
+        if self.holding.get(name) is item:
+            self.holding[name] = None
+        request, future = item
+        response = call.result()
+        if response is not None and not self.trust.signed(response, f"an answer of worker {name}", request):
+            response = None
+        if not future.done():
+            if response is None:
+                self.queue.appendleft(item)
+            elif not response.success:
+                future.set_exception(ValueError(f"worker {name} rejected an episode: {response.message}"))
+            else:
+                future.set_result(response.q)
+        self.dispatch()
