@@ -26,7 +26,6 @@ import argparse
 import dataclasses
 import math
 import platform
-import struct
 import threading
 import time
 import uuid
@@ -37,12 +36,13 @@ from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from vsr_evolution.core.dispatch import MAX_TRIES, Change, Dispatcher, agrees
 from vsr_evolution.core.records import write_generations, write_result
 from vsr_evolution.core.run import RunConfig, evolve
 from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_evolution.core.settings import config_of, settings
 from vsr_learner.job import LearningResult, episode_task
-from vsr_learner.learner_node import Workers
+from vsr_sim.workers import Workers
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunExtras, RunStatus
 from vsr_msgs.srv import EvaluateEpisode
@@ -52,13 +52,9 @@ from vsr_msgs_py.convert import (body_to_msg, extras_to_msg, job_to_msg, result_
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
-from vsr_sim.seeding import stream
 from vsr_sim.tasks import make_task
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
-MAX_TRIES = 5                # times a job may come back without a result before the run fails
-FULL_RETRY = 5.0             # seconds after which a learner is offered jobs again though it rejected one
-                             # and none of its jobs ended since, or its last offer is not answered
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 
 
@@ -99,27 +95,19 @@ class Manager(Node):
         self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS,
                                                 topics.latched(max(topics.RESULTS_QOS.depth, 2 * self.config.pop)))
         self.status_pub = self.create_publisher(RunStatus, topics.STATUS, topics.STATUS_QOS)
-        self.lock = threading.Lock()
+        self.lock = threading.Lock()              # the dispatcher's, taken by the executor and the evolution
         self.status_lock = threading.Lock()       # status goes out from two threads, the newest last
-        self.todo: list = []                   # jobs not handed out
-        self.held: dict = {}                   # learner action name -> {(generation, robot): job}
+        self.dispatcher = Dispatcher(self.config.seed, values["verify"])
         self.learners: dict = {}               # learner action name -> ActionClient
-        self.full: dict = {}                   # learners that rejected a job -> when (until one of theirs ends)
-        self.offered: dict = {}                # learners with an offer not answered yet (one at a time) -> when
-        self.ready: set = set()                # learners whose action server was matched once
-        self.results: dict = {}
-        self.done = threading.Event()
+        self.done = threading.Event()             # the generation is learned, or the run failed
         self.failure: str | None = None
         self.exit_code = 0
         self.started = time.monotonic()
-        self.generation, self.jobs_done, self.episodes = -1, 0, 0
+        self.jobs_done, self.episodes = 0, 0
         self.stats, self.q_star = None, math.nan
         self.dimension = make_task(self.config.task, self.config.distance_inputs_always, offset=(0, 0)).parameter_count
-        self.verify = values["verify"]               # the fraction of results evaluated again
-        self.workers = Workers(self, self.trust, None) if self.verify > 0 else None
+        self.workers = Workers(self, self.trust, None) if values["verify"] > 0 else None
         self.verified, self.learned_episodes = 0, 0      # episodes of verification, of learning here
-        self.distrusted: set[str] = set()            # learners caught with a wrong q
-        self.tries: dict[tuple, int] = {}            # (generation, robot) -> times it came back unlearned
         self.heard = Servers(self, self.trust, topics.LEARNERS, on_new=self.tick)
         self.create_timer(0.2, self.tick)
         threading.Thread(target=self.evolve, daemon=True).start()
@@ -155,16 +143,14 @@ class Manager(Node):
         for key, result in recorded.items():                  # the archive needs them again
             self.result_pub.publish(self.trust.sign(result_to_msg(result, self.run_id, self.log.teachers[key])))
         with self.lock:
-            self.generation = generation
-            self.results = dict(recorded)
-            self.todo = [job for job in jobs if (job.generation, job.robot) not in recorded]
+            self.dispatcher.begin(jobs, recorded)
             self.done.clear()
-            if not self.todo:
+            if self.dispatcher.complete():
                 self.done.set()
         self.done.wait()
         if self.failure:
             raise RuntimeError(self.failure)
-        return list(self.results.values())
+        return self.dispatcher.learned()
 
     def recorded(self, jobs) -> dict:
         """The results the bag of a resumed run holds for these jobs, after checking that
@@ -196,48 +182,26 @@ class Manager(Node):
             raise RuntimeError(f"generation {stats.generation} does not give the figures the bag holds")
         self.stats_pub.publish(self.trust.sign(stats_to_msg(self.run_id, stats)))
 
-    # The dispatcher, in the executor.
+    # Calls into the dispatcher, in the executor (the caller of each helper holds the lock).
     def tick(self) -> None:
-        names, restarted = self.heard.alive() - self.distrusted, self.heard.restarted()
+        alive, restarted = self.heard.alive(), self.heard.restarted()
         with self.lock:
-            for name in restarted & set(self.learners):
-                self.drop(name, "started again")     # its jobs died with its old process
-            for name in names - set(self.learners):
-                self.learners[name] = ActionClient(self, Learn, name, **topics.ACTION_QOS)
-                self.held[name] = {}
-                self.get_logger().info(f"learner {name} joined")
-            for name in set(self.learners) - names:
-                self.drop(name, "fell silent")
-            now = time.monotonic()
-            self.full = {name: when for name, when in self.full.items()
-                         if self.held.get(name) and now - when < FULL_RETRY}
-            self.offered = {name: when for name, when in self.offered.items() if now - when < FULL_RETRY}
+            for change in self.dispatcher.heard(alive, restarted):
+                self.changed(change)
             self.hand_out()
 
-    def drop(self, name: str, why: str) -> None:
-        """Forget a learner and hand its jobs to others (caller holds the lock)."""
-        lost = self.held.pop(name)
-        self.full.pop(name, None)
-        self.offered.pop(name, None)
-        self.ready.discard(name)
-        self.todo.extend(job for key, job in lost.items() if key not in self.results)
-        self.learners.pop(name).destroy()
-        self.get_logger().warning(f"learner {name} {why}; {len(lost)} of its jobs go to others")
+    def changed(self, change: Change) -> None:
+        """Make the action client of a learner that joined, or end that of one dropped, and say so."""
+        if change.lost is None:
+            self.learners[change.learner] = ActionClient(self, Learn, change.learner, **topics.ACTION_QOS)
+            self.get_logger().info(f"learner {change.learner} joined")
+        else:
+            self.learners.pop(change.learner).destroy()
+            self.get_logger().warning(f"learner {change.learner} {change.why}; {change.lost} of its jobs go to others")
 
     def hand_out(self) -> None:
-        """Offer the next jobs to the learners, the least loaded first, one offer at a time
-        each, and none to a learner that rejected one until a job of it ends: offers
-        to full learners at every tick made more rejections than episodes (bench/scale.py)
-        (caller holds the lock)."""
-        self.ready |= {n for n in self.learners if n not in self.ready and self.learners[n].server_is_ready()}
-        while self.todo:
-            free = [n for n in self.learners if n in self.ready and n not in self.full and n not in self.offered]
-            if not free:
-                return
-            name = min(free, key=lambda n: len(self.held[n]))
-            job = self.todo.pop(0)
-            self.held[name][(job.generation, job.robot)] = job
-            self.offered[name] = time.monotonic()
+        """Send the dispatcher's offers."""
+        for name, job in self.dispatcher.offers(lambda n: self.learners[n].server_is_ready()):
             goal = Learn.Goal(job=self.trust.sign(job_to_msg(job, self.run_id)))
             self.learners[name].send_goal_async(goal).add_done_callback(
                 lambda future, n=name, j=job: self.on_goal(n, j, future))
@@ -246,22 +210,16 @@ class Manager(Node):
         handle = future.result()
         accepted = handle is not None and handle.accepted
         with self.lock:
-            self.offered.pop(name, None)
-            if not accepted:
-                self.held.get(name, {}).pop((job.generation, job.robot), None)
-                self.todo.insert(0, job)
-                self.full[name] = time.monotonic()
+            self.dispatcher.answered(name, job, accepted)
             self.hand_out()                              # its next offer, or another learner's
         if accepted:
             handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
 
     def on_result(self, name: str, job, future) -> None:
         answer = future.result()
-        key = (job.generation, job.robot)
         with self.lock:
-            self.held.get(name, {}).pop(key, None)
-            self.full.pop(name, None)                    # its job ended: it has a slot again
-            if key in self.results or job.generation != self.generation or name in self.distrusted:
+            self.dispatcher.ended(name, job)
+            if not self.dispatcher.wanted(name, job):
                 return                                   # a result that came twice, or from a liar
             msg = answer.result.result if answer is not None else None
             try:
@@ -270,39 +228,35 @@ class Manager(Node):
                 if not self.trust.signed(msg, f"a result of learner {name}"):
                     raise ValueError("its result is not signed with the deployment key")
                 result = LearningResult(**result_fields(msg, self.config.evals, self.dimension))
-                if msg.run != self.run_id or (result.generation, result.robot) != key:
+                if msg.run != self.run_id or (result.generation, result.robot) != (job.generation, job.robot):
                     raise ValueError(f"a result of robot {result.robot} of generation {result.generation} of run "
                                      f"{msg.run!r} does not answer the job")
             except ValueError as error:
                 self.again(name, job, str(error))
                 return
-            if self.verify > 0 and stream(self.config.seed, job.generation, job.robot, "verify").random() < self.verify:
-                self.check(name, job, result, answer.result.result)
+            if self.dispatcher.to_verify(job):
+                self.check(name, job, result, msg)
                 return
-            self.accept(result, answer.result.result)
+            self.accept(result, msg)
         self.publish_status()
 
     def again(self, name: str, job, why: str) -> None:
-        """A job that came back unlearned goes out again, or fails the run after MAX_TRIES
-        (caller holds the lock)."""
-        key = (job.generation, job.robot)
-        self.tries[key] = self.tries.get(key, 0) + 1
+        """A job that came back unlearned goes out again, or fails the run after MAX_TRIES."""
         said = f"learner {name} did not learn robot {job.robot} of generation {job.generation}: {why}"
-        if self.tries[key] >= MAX_TRIES:
+        if not self.dispatcher.again(job):
             self.failure = f"{said} (the {MAX_TRIES}th time for this robot)"
             self.done.set()
             return
         self.trust.reject(f"{said}; it goes out again")
-        self.todo.insert(0, job)
         self.hand_out()
 
     def accept(self, result, msg) -> None:
-        """Keep a learned robot and publish it (caller holds the lock)."""
-        self.results[result.generation, result.robot] = result
+        """Keep a learned robot and publish it."""
+        self.dispatcher.accept(result)
         self.result_pub.publish(msg)
         self.count([result])
         self.hand_out()
-        if len(self.results) == self.config.pop:
+        if self.dispatcher.complete():
             self.done.set()
 
     def check(self, name: str, job, result, msg) -> None:
@@ -315,11 +269,8 @@ class Manager(Node):
 
     def on_checked(self, name: str, job, result, msg, best: int, future) -> None:
         with self.lock:
-            if (result.generation, result.robot) in self.results or job.generation != self.generation:
-                return
-            if name in self.distrusted:                  # caught meanwhile: its result is not taken
-                self.todo.insert(0, job)
-                self.hand_out()
+            if not self.dispatcher.check_wanted(name, job):
+                self.hand_out()                          # a job of a learner caught meanwhile goes out again
                 return
             if future.exception():                       # the worker refused: another one tries
                 self.trust.reject(f"a worker could not check a result: {future.exception()}")
@@ -327,17 +278,16 @@ class Manager(Node):
                 return
             self.verified += 1
             q = future.result()
-            if struct.pack("<d", q) == struct.pack("<d", result.q[best]):
+            if agrees(result.q[best], q):
                 self.accept(result, msg)
             else:
                 self.get_logger().error(
                     f"learner {name} gave q {result.q[best]!r} to sample {best} of robot {job.robot} of generation "
                     f"{job.generation}; evaluated again it is {q!r}: result rejected, and the learner gets no more "
                     f"jobs")
-                self.distrusted.add(name)
-                if name in self.learners:
-                    self.drop(name, "is not trusted any more")
-                self.todo.insert(0, job)
+                change = self.dispatcher.distrust(name, job)
+                if change:
+                    self.changed(change)
                 self.hand_out()
         self.publish_status()
 
