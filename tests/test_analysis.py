@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.stats import kruskal, mannwhitneyu
 
-from vsr_evolution.analysis.evolution import RunSummary, _median_iqr, analyze
+from vsr_evolution.analysis.evolution import RunSummary, analyze, median_iqr
 from vsr_evolution.core.run import GenerationStats
 from vsr_evolution.analysis.stages import (METHODS, Learning, Relearned, best_so_far, bo_effectiveness,
                                           potential)
@@ -174,14 +174,14 @@ def test_unfinished_run_and_unknown_strategy(tmp_path):
     assert (row["strategy_a"], row["strategy_b"], row["note"]) == ("mystery", "parent", "too few runs")
     assert "| mystery | 1 |" in (tmp_path / "summary.md").read_text()
 
-    gens, episodes, median, q1, q3 = _median_iqr(parent, "best_q")
+    gens, episodes, median, q1, q3 = median_iqr(parent, "best_q")
     q = [[g.best_q for g in r.generations] for r in parent]
     np.testing.assert_array_equal(gens, np.arange(GENS))
     np.testing.assert_array_equal(episodes, POP_EPISODES * np.arange(1, GENS + 1))
     for n in range(GENS):
         reached = [qs[n] for qs in q if n < len(qs)]       # three runs up to generation 2, then two
         np.testing.assert_allclose([q1[n], median[n], q3[n]], np.percentile(reached, [25, 50, 75]), rtol=1e-12)
-    gens, episodes, median, q1, q3 = _median_iqr([mystery], "best_q")
+    gens, episodes, median, q1, q3 = median_iqr([mystery], "best_q")
     assert median.tolist() == q1.tolist() == q3.tolist() == [g.best_q for g in mystery.generations]
 
 

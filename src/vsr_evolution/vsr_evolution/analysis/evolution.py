@@ -1,6 +1,6 @@
 """Offline analysis of finished runs: the tables, figures and tests of SPEC.md, Experiments 1-2.
 
-Pure: it takes RunSummary objects (vsr-analyze builds them from bags) and only writes
+Pure: it takes RunSummary objects (vsr_evolution.analysis.report builds them from bags) and only writes
 files, so it can be tested on synthetic runs. Everything is sorted (tasks, strategies, runs) and
 every strategy keeps one colour, so the same runs give the same files.
 """
@@ -9,17 +9,13 @@ from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
 
-import matplotlib
+from matplotlib.ticker import MaxNLocator
+import numpy as np
+from scipy.stats import false_discovery_control, mannwhitneyu
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.stats import false_discovery_control, mannwhitneyu  # noqa: E402
-
-from vsr_evolution.core.records import write_csv  # noqa: E402
-from vsr_learner.strategies import PAPER_NAMES, STRATEGIES  # noqa: E402
-from vsr_sim.body import active_rate, compactness, validate  # noqa: E402
+from vsr_evolution.analysis.style import paper_name, plt, save, strategy_colours
+from vsr_evolution.core.records import write_csv
+from vsr_sim.body import active_rate, compactness, validate
 
 ALPHA = 0.05
 MIN_RUNS = 2          # per strategy, for a test; see _test_rows
@@ -45,7 +41,7 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
     runs = sorted(runs, key=lambda r: (r.task, r.strategy, r.seed, r.name))
     by_task = {t: _by_strategy([r for r in runs if r.task == t])
                for t in sorted({r.task for r in runs})}
-    colours = _colours({r.strategy for r in runs})
+    colours = strategy_colours({r.strategy for r in runs})
     tests = _test_rows(by_task)
     run_rows = _run_rows(runs)
     paths = [write_csv(out / "runs.csv", RUN_FIELDS, run_rows),
@@ -155,7 +151,7 @@ def _summary(by_task, tests) -> str:
                   "| --- | --- | --- | --- |"]
         for s, rs in by_strategy.items():
             q1, q3 = np.percentile([r.q_star for r in rs], [25, 75])
-            lines.append(f"| {_name(s)} | {len(rs)} | {medians[s]:.2f} | {q3 - q1:.2f} "
+            lines.append(f"| {paper_name(s)} | {len(rs)} | {medians[s]:.2f} | {q3 - q1:.2f} "
                          f"({q1:.2f} - {q3:.2f}) |")
         rows = [t for t in tests if t["task"] == task]
         significant = [t for t in rows if t["significant"]]
@@ -170,7 +166,7 @@ def _summary(by_task, tests) -> str:
             lines.append("Significant differences (higher median first):")
             for t in significant:
                 hi, lo = sorted((t["strategy_a"], t["strategy_b"]), key=lambda s: -medians[s])
-                lines.append(f"- {_name(hi)} > {_name(lo)} (U = {t['U']:g}, p = {t['p']:.3g}, "
+                lines.append(f"- {paper_name(hi)} > {paper_name(lo)} (U = {t['U']:g}, p = {t['p']:.3g}, "
                              f"adjusted p = {t['p_adjusted']:.3g})")
         untested = sum(t["note"] == TOO_FEW for t in rows)
         if untested:
@@ -181,15 +177,7 @@ def _summary(by_task, tests) -> str:
 
 # --- figures ------------------------------------------------------------------------
 
-def _colours(strategies) -> dict[str, tuple]:
-    """The project's strategies keep their tab10 colour in every figure and every analysis;
-    unknown names take the remaining colours in sorted order."""
-    palette = plt.get_cmap("tab10").colors + plt.get_cmap("Dark2").colors
-    names = list(STRATEGIES) + sorted(set(strategies) - set(STRATEGIES))
-    return {s: palette[i % len(palette)] for i, s in enumerate(names)}
-
-
-def _median_iqr(rs, attribute):
+def median_iqr(rs, attribute):
     """Per generation number: the median over the runs that reached it of `attribute`, of
     their episodes by then, and the quartiles of `attribute` (runs may differ in length:
     padded with NaN, which numpy's nan-functions leave out)."""
@@ -204,18 +192,7 @@ def _median_iqr(rs, attribute):
     return np.array(gens), np.nanmedian(episodes, axis=0), median, q1, q3
 
 
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
 LABELS = {"best_q": "best q", "median_q": "median q", "diversity": "diversity (mean pairwise dissimilarity)"}
-
-
-def _name(strategy: str) -> str:
-    return PAPER_NAMES.get(strategy, strategy)
 
 
 def _curves_figure(by_strategy, colours, attributes, x, task, path):
@@ -224,14 +201,14 @@ def _curves_figure(by_strategy, colours, attributes, x, task, path):
     fig, axes = plt.subplots(1, len(attributes), figsize=(6.5 * len(attributes), 4.5), squeeze=False)
     for ax, attribute in zip(axes[0], attributes):
         for s, rs in by_strategy.items():
-            gens, episodes, median, q1, q3 = _median_iqr(rs, attribute)
+            gens, episodes, median, q1, q3 = median_iqr(rs, attribute)
             at = gens if x == "generation" else episodes
-            ax.plot(at, median, color=colours[s], label=f"{_name(s)} (n={len(rs)})")
+            ax.plot(at, median, color=colours[s], label=f"{paper_name(s)} (n={len(rs)})")
             ax.fill_between(at, q1, q3, color=colours[s], alpha=0.2, linewidth=0)
         ax.set(title=f"{task}: {LABELS[attribute]} per {x.rstrip('s')}", xlabel=x, ylabel=LABELS[attribute])
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize="small")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _qstar_figure(by_strategy, colours, task, tests, path):
@@ -241,7 +218,7 @@ def _qstar_figure(by_strategy, colours, task, tests, path):
     names = list(by_strategy)
     data = [[r.q_star for r in by_strategy[s]] for s in names]
     boxes = ax.boxplot(data, patch_artist=True, showfliers=False, medianprops={"color": "black"})
-    ax.set_xticks(range(1, len(names) + 1), [_name(s) for s in names], rotation=30, ha="right")
+    ax.set_xticks(range(1, len(names) + 1), [paper_name(s) for s in names], rotation=30, ha="right")
     for i, (s, values) in enumerate(zip(names, data), start=1):
         boxes["boxes"][i - 1].set(facecolor=colours[s], alpha=0.5)
         ax.scatter(np.full(len(values), i), values, color=colours[s], edgecolor="black",
@@ -256,7 +233,7 @@ def _qstar_figure(by_strategy, colours, task, tests, path):
             ax.plot([a, a, b, b], [y - step / 3, y, y, y - step / 3], color="black", linewidth=0.8)
             ax.text((a + b) / 2, y, "*", ha="center", va="bottom")
     ax.set(title=f"{task}: q* per run" + (" (* significant pairs)" if significant else ""), ylabel="q*")
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def _descriptor_figure(rows, colours, task, path):
@@ -265,8 +242,8 @@ def _descriptor_figure(rows, colours, task, path):
     for s in sorted({row["strategy"] for row in rows}):
         mine = [row for row in rows if row["strategy"] == s]
         ax.scatter([row["active_rate"] for row in mine], [row["compactness"] for row in mine],
-                   color=colours[s], label=_name(s), edgecolor="black", s=30)
+                   color=colours[s], label=paper_name(s), edgecolor="black", s=30)
     ax.set(title=f"{task}: best bodies", xlabel="rate of active voxels", ylabel="compactness",
            xlim=(-0.05, 1.05), ylim=(0, 1.05))
     ax.legend(fontsize="small")
-    return _save(fig, path)
+    return save(fig, path)

@@ -1,9 +1,9 @@
 """Offline analysis of a campaign's later stages (SPEC.md, Experiments 3-4): the
 potential and transfer of the evolved bodies, and the effectiveness of BO as learning.
 
-Pure like vsr_evolution.analysis.evolution (whose colours, names and figure style it shares): it
-takes plain records, which vsr-analyze reads from the runs' bags, and writes tables,
-figures and the markdown of summary.md's sections.
+Pure like vsr_evolution.analysis.evolution (whose figure style, vsr_evolution.analysis.style, it
+shares): it takes plain records, which vsr_evolution.analysis.report reads from the runs' bags,
+and writes tables, figures and the markdown of summary.md's sections.
 """
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +12,8 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from scipy.stats import kruskal
 
-from vsr_evolution.analysis.evolution import ALPHA, MIN_RUNS, TOO_FEW, _colours, _name, _save, pairwise, plt
+from vsr_evolution.analysis.evolution import ALPHA, MIN_RUNS, TOO_FEW, pairwise
+from vsr_evolution.analysis.style import paper_name, plt, save, strategy_colours
 from vsr_evolution.core.records import write_csv
 from vsr_sim.tasks import TASKS
 
@@ -59,7 +60,7 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
     paths = [write_csv(out / "potential.csv", POTENTIAL_FIELDS, [vars(r) for r in runs])]
     sources, targets = _order(r.source for r in runs), _order(r.target for r in runs)
     strategies = sorted({r.strategy for r in runs})
-    colours = _colours(strategies)
+    colours = strategy_colours(strategies)
     fig, axes = plt.subplots(len(targets), 1, figsize=(max(6.0, 0.35 * len(sources) * len(strategies) + 2),
                                                         3.2 * len(targets)), squeeze=False)
     width = 0.8 / len(strategies)
@@ -75,11 +76,11 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
                                patch_artist=True, showfliers=False, medianprops={"color": "black"})
             for box in boxes["boxes"]:
                 box.set(facecolor=colours[strategy], alpha=0.6)
-            ax.plot([], [], color=colours[strategy], linewidth=6, alpha=0.6, label=_name(strategy))
+            ax.plot([], [], color=colours[strategy], linewidth=6, alpha=0.6, label=paper_name(strategy))
         ax.set_xticks(range(len(sources)), [f"from {s}" for s in sources])
         ax.set(title=f"re-learned on {target}", ylabel="q*")
         ax.legend(fontsize="small", ncol=3)
-    paths.append(_save(fig, out / "potential.png"))
+    paths.append(save(fig, out / "potential.png"))
     tests = [_kruskal([r for r in runs if (r.source, r.target) == (source, target)], source, target)
              for source in sources for target in targets]
     tests = [row for row in tests if row]
@@ -95,7 +96,7 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
         for strategy in strategies:
             cells = [_cell([r for r in runs if (r.source, r.target, r.strategy) == (source, target, strategy)],
                            target == source) for target in targets]
-            lines.append(f"| {_name(strategy)} | " + " | ".join(cells) + " |")
+            lines.append(f"| {paper_name(strategy)} | " + " | ".join(cells) + " |")
         lines += [""] + [f"- on {row['target']}: " + _said(row) for row in tests if row["source"] == source]
         own = [r for r in runs if r.source == r.target == source]
         if own:
@@ -174,7 +175,7 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
                xlabel="learning iteration (samples)", ylabel="best q so far")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize="small")
-        paths.append(_save(fig, out / f"bo_effectiveness_{task}.png"))
+        paths.append(save(fig, out / f"bo_effectiveness_{task}.png"))
     paths.insert(0, write_csv(out / "bo_effectiveness.csv", CURVE_FIELDS, rows))
     tests = [row for task in tasks for row in _pairs([b for b in learning if b.task == task], task, budget)]
     paths.insert(1, write_csv(out / "bo_effectiveness_tests.csv", PAIR_FIELDS, tests))
