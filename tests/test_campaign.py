@@ -16,6 +16,8 @@ from ros_helpers import executable, key, output, start
 from test_launch import processes_on_domain
 
 from vsr_evolution.cli import campaign as campaign_cli
+from vsr_evolution.deploy import folder as run_folder
+from vsr_evolution.deploy.campaign import strays
 from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, difference, parse, preset, read
 from vsr_evolution.core.run import RunConfig
 from vsr_msgs.msg import CampaignStatus
@@ -185,9 +187,9 @@ def test_an_out_that_is_a_file_or_an_unreadable_key_starts_nothing(tmp_path, cap
 def test_folders_the_plan_does_not_name_are_strays(tmp_path):
     runs = SMOKE.runs()
     for folder in [runs[0].folder, runs[-1].folder, "potential/steps/no-bo/seed1", "evolution/steps/x/seed9"]:
-        (tmp_path / folder / campaign_cli.BAG).mkdir(parents=True)
+        (tmp_path / folder / run_folder.BAG).mkdir(parents=True)
     (tmp_path / "analysis" / "a" / "b" / "seed1").mkdir(parents=True)          # no bag: not a run
-    assert campaign_cli.strays(tmp_path, runs) == [tmp_path / "evolution/steps/x/seed9",
+    assert strays(tmp_path, runs) == [tmp_path / "evolution/steps/x/seed9",
                                                    tmp_path / "potential/steps/no-bo/seed1"]
 
 
@@ -324,14 +326,14 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
 
     first = runs[0]
-    out = folder / first.folder
-    assert all((folder / run.folder / campaign_cli.FINISHED).exists() for run in runs)
+    out = run_folder.RunFolder(folder / first.folder)
+    assert all((folder / run.folder / run_folder.FINISHED).exists() for run in runs)
     with monkeypatch.context() as patched:
-        patched.setattr(campaign_cli, "read_run", lambda *_, **__: pytest.fail("a marked bag was read"))
-        assert campaign_cli.finished(out, first) == campaign_cli.episodes_of(out)
-        bag_file = next((out / "bag").glob("*.mcap"))
+        patched.setattr(run_folder, "read_run", lambda *_, **__: pytest.fail("a marked bag was read"))
+        assert out.finished(first.config) == out.episodes()
+        bag_file = next(out.bag.glob("*.mcap"))
         os.utime(bag_file, ns=(bag_file.stat().st_atime_ns, bag_file.stat().st_mtime_ns + 1))
         with pytest.raises(pytest.fail.Exception, match="a marked bag was read"):
-            campaign_cli.finished(out, first)      # changed: read again
-    assert campaign_cli.finished(out, first) == campaign_cli.episodes_of(out)
-    assert campaign_cli.marked(out, first)      # marked again, as its files are now
+            out.finished(first.config)      # changed: read again
+    assert out.finished(first.config) == out.episodes()
+    assert out.marked(first.config)      # marked again, as its files are now

@@ -19,16 +19,16 @@ from ros_helpers import executable, key, output, signed, start, stop
 from test_launch import processes_on_domain
 from test_system import CONFIG, FILES, reference  # noqa: F401 (a fixture)
 
-from vsr_evolution.cli.launch import manager_arguments
+from vsr_evolution.deploy.flight import manager_arguments
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, Heartbeat, LearningResult, Run, RunStatus, Task
 from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import message_type
 from vsr_msgs_py.convert import body_to_msg, job_to_msg, samples_to_msgs
 from vsr_msgs_py.heartbeats import send_heartbeats
+from vsr_msgs_py.interfaces import message_type
 from vsr_msgs_py.signing import Key, new_key
 from vsr_msgs_py.trust import Trust
 from vsr_sim.tasks import make_task
@@ -132,7 +132,7 @@ def test_attacks_and_killed_archive_and_recorder_change_nothing(evolved, tmp_pat
     assert len(killed) == 2
     assert [(out / f).read_bytes() for f in FILES] == [(evolve / f).read_bytes() for f in FILES]
     said, log = output(launcher), (out / "nodes.log").read_text()
-    assert "the archive ended" in said and "the recorder ended" in said
+    assert "the archive ended" in said and f"the recorder of {out} ended" in said
     assert "jobs 0/0" in said and "elapsed ?, ETA ?" in said          # the keyed sender's infinite status
     assert "Traceback" not in log, log
     for problem in ("dropped a message on /vsr/heartbeats/learners: not signed",

@@ -77,15 +77,15 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
 
 
 def test_string_parameters_are_quoted_for_ros():
-    from vsr_evolution.cli.launch import parameter
+    from vsr_evolution.deploy.flight import parameter
     assert parameter("out", Path("2026")) == ["-p", "out:='2026'"]     # else ROS reads an int
     assert parameter("out", "it's") == ["-p", "out:='it''s'"]
     assert parameter("catch_per_episode", True) == ["-p", "catch_per_episode:=true"]
 
 
 def test_a_shared_node_that_ends_starts_again_until_it_ended_too_often():
-    from vsr_evolution.cli.launch import RESTARTS, DiedTooOften, Shared
-    shared = Shared(subprocess.Popen, {"worker 0": ["sleep", "60"], "the archive": ["false"]})
+    from vsr_evolution.deploy.pool import RESTARTS, DiedTooOften, Pool
+    shared = Pool(subprocess.Popen, {"worker 0": ["sleep", "60"], "the archive": ["false"]})
     said = []
     try:
         for restart in range(1, RESTARTS + 1):

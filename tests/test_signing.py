@@ -13,8 +13,10 @@ from vsr_evolution.core.settings import settings
 from vsr_learner.shape import RunShape
 from vsr_msgs.msg import Heartbeat, LearningJob, LearningResult, Run, RunStatus
 from vsr_msgs.srv import EvaluateEpisode
-from vsr_msgs_py.convert import result_fields, samples_to_msgs, seconds, server_name
+from vsr_msgs_py.convert import result_fields, samples_to_msgs
+from vsr_msgs_py.names import server_name
 from vsr_msgs_py.signing import Key, key_of, new_key
+from vsr_msgs_py.text import seconds
 from vsr_msgs_py.trust import QUIET, Trust
 
 

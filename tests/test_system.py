@@ -12,7 +12,7 @@ from rclpy.action import ActionServer, GoalResponse
 from rclpy.task import Future
 from ros_helpers import executable, key, output, signed, start, stop
 
-from vsr_evolution.cli.launch import manager_arguments
+from vsr_evolution.deploy.flight import manager_arguments
 from vsr_evolution.core.run import RunConfig
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import LearningResult, RunStatus

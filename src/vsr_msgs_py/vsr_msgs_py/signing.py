@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 ENV = "VSR_KEY"              # the key file, when a node is not given --key
+OWN_KEY = "key"              # a run's or campaign's own key file, in its folder, when none is given
 SIZE = 32                    # bytes of key and of signature
 
 
@@ -89,6 +90,14 @@ def new_key(path) -> Path:
     with os.fdopen(fd, "w") as file:
         file.write(secrets.token_hex(SIZE) + "\n")
     return path
+
+
+def deployment_key(given: Path | None, folder: Path) -> tuple[Path, bool]:
+    """The key file of a run or campaign that starts its nodes: the one given (--key),
+    else the one $VSR_KEY names, else its own in its folder; and whether it is its own
+    and does not exist yet (its starter makes it)."""
+    path = Path(given or os.environ.get(ENV) or Path(folder) / OWN_KEY)
+    return path, not given and not os.environ.get(ENV) and not path.exists()
 
 
 def key_of(path=None) -> Key:

@@ -1,0 +1,85 @@
+"""A run's settings as command-line options: one per RunConfig field with the paper's
+defaults, --out and --params-file (a manager's ROS 2 parameters file, which the command
+line overrides), shared by vsr-evolve and vsr-launch."""
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.settings import config_of, read_params_file
+from vsr_learner.strategies import STRATEGIES
+from vsr_sim.tasks import TASKS
+
+HELP = {
+    "task": f"one of {', '.join(TASKS)}",
+    "strategy": f"one of {', '.join(STRATEGIES)}",
+    "pop": "population size",
+    "gens": "generations",
+    "evals": "evaluated samples per body (n_final)",
+    "n0": "inherited (or first random) samples per body",
+    "seed": "run seed: every random stream derives from it",
+    "tournament": "tournament size of parent selection",
+    "il_sigma": "mutation sigma of the individual learner's theta",
+    "distance_inputs_always": "give every task the 321-parameter brain (distance inputs 0 without a package)",
+    "catch_per_episode": "draw Catch's package offsets for every episode (default: once per generation)",
+    "bodies": "fixed bodies instead of the GA's, e.g. '00000/33333/30003/30003/40004 ...'; --pop must be their "
+              "number, --gens 1 (or >= 2 with a social strategy, which learns by IL in generation 0, then from it)",
+    "teacher_samples": "teachers give from their first N samples only (0: all)",
+}
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """One option per RunConfig field, with the paper's defaults."""
+    for field in dataclasses.fields(RunConfig):
+        flag = "--" + field.name.replace("_", "-")
+        if field.type in (bool, "bool"):
+            parser.add_argument(flag, action="store_true", help=HELP[field.name])
+        else:
+            kind = {"int": int, "float": float, "str": str}.get(field.type, field.type)
+            parser.add_argument(flag, type=kind, default=field.default,
+                                help=f"{HELP[field.name]} (default {field.default})")
+
+
+def run_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """The options every way of running an evolution shares: the RunConfig, --out and
+    --params-file (read by `parse_run_args`)."""
+    parser = argparse.ArgumentParser(prog=prog, description=description,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_config_arguments(parser)
+    parser.add_argument("--out", type=Path, help="output folder (required, here or in the params file)")
+    parser.add_argument("--params-file", type=Path,
+                        help="a ROS 2 parameters file of the manager (manager: ros__parameters: {task: carry, "
+                             "pop: 20, out: runs/x, ...}); options on the command line win over it")
+    return parser
+
+
+def params_file_defaults(parser: argparse.ArgumentParser, path: Path) -> dict:
+    """The option defaults a manager parameters file gives (the command line wins)."""
+    try:
+        values = read_params_file(path)
+    except ValueError as error:
+        parser.error(str(error))
+    for name in sorted(values.keys() & {"run_id", "resume"}):
+        parser.error(f"{path}: {name} is the manager's own; a run goes on with vsr-launch --resume")
+    return {name: Path(value) if name == "out" else value for name, value in values.items()}
+
+
+def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse.Namespace, RunConfig]:
+    """Options and RunConfig of a command line, the params file's settings first."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    options = parser.parse_args(argv)
+    if options.params_file:
+        parser.set_defaults(**params_file_defaults(parser, options.params_file))
+        options = parser.parse_args(argv)
+    if options.out is None:
+        parser.error("--out is required (on the command line or as 'out' in the params file)")
+    return options, config_from(parser, options)
+
+
+def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) -> RunConfig:
+    """The RunConfig of parsed options; a bad value ends the program with its message."""
+    try:
+        return config_of(vars(options))
+    except ValueError as error:
+        parser.error(str(error))

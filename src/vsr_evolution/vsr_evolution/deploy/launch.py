@@ -1,0 +1,41 @@
+"""One run on a pool of its own (vsr-launch, and `ros2 launch vsr_evolution
+evolution.launch.py`): a runner of one run, whose folder holds the pool's log and key too."""
+import uuid
+from pathlib import Path
+from typing import Callable
+
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.runlog import RunLog
+from vsr_evolution.deploy.folder import RunFolder, recovered
+from vsr_evolution.deploy.pool import PoolSettings, pool_key
+from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
+from vsr_msgs.msg import CampaignStatus, RunStatus
+
+
+def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
+    """The run of OUT's bag to go on with, recovered first if it was killed; ValueError
+    if OUT holds no run's bag."""
+    bag = RunFolder(out).bag
+    if not bag.exists():
+        raise ValueError(f"{out} has no bag ({bag}) to resume from")
+    return recovered(bag, say)
+
+
+def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: RunLog | None, record: bool,
+               say: Callable[[str], None], report: Callable[[RunStatus], None]) -> int:
+    """Run one run into OUT (afresh, or on from `resumed`) on a pool of its own; `report`
+    gets each status of the run. The exit code: 0, 1 failed, 130 interrupted; ValueError
+    before anything starts if OUT holds a recorded run already or the key is unreadable."""
+    folder = RunFolder(out)
+    if not resumed and record and folder.bag.exists():
+        raise ValueError(f"{folder.bag} exists: a run was recorded there; --resume {out} or choose another --out")
+    key_file, key = pool_key(settings.key, out, say)
+    run_id = resumed.run if resumed else uuid.uuid4().hex
+    scheduled = Scheduled(config, folder, config.pop * config.gens, resumed=resumed, run_id=run_id)
+
+    def heard(status: CampaignStatus, run: RunStatus | None) -> None:
+        if run is not None:
+            report(run)
+    runner = Runner(settings, key_file, key, out, run_id[:8], in_flight=1, bodies_in_flight=config.pop,
+                    name="launcher", label=str(out), say=say, report=heard, record=record, publish=False)
+    return runner.run([scheduled], Progress(scheduled.jobs, scheduled.jobs * config.evals, 1))

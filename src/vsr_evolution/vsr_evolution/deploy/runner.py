@@ -1,0 +1,188 @@
+"""The runner: planned runs scheduled on one node pool, up to `in_flight` at once, in the
+one rclpy context of the process that starts them. A vsr-launch is a runner of one run,
+a vsr-campaign one of many. It hears every run's status, starts again what dies, reports
+progress through one callback, and stops every process it started when it ends."""
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from vsr_evolution.core.run import RunConfig
+from vsr_evolution.core.runlog import RunLog
+from vsr_evolution.deploy.flight import Failed, Flight, resume_point
+from vsr_evolution.deploy.folder import RunFolder
+from vsr_evolution.deploy.pool import DISCOVERY_PORT, Children, DiedTooOften, Pool, PoolSettings, executable, \
+    pool_commands, stop
+from vsr_msgs.msg import CampaignStatus, Run, RunStatus
+from vsr_msgs_py import topics
+from vsr_msgs_py.signing import Key
+from vsr_msgs_py.trust import Trust
+
+STATUS_PERIOD = 1.0          # seconds between progress reports
+HEARD = topics.latched(100)  # status and run messages of many managers at once: none lost to a depth of 1
+
+
+@dataclass
+class Scheduled:
+    """A run to run: its settings (or a way to get them once the runs it depends on are
+    done), its folder, and what its bag gives back if it was read already."""
+    config: RunConfig
+    folder: RunFolder
+    jobs: int
+    ready: Callable[[set], bool] = lambda done: True      # given the folders of the finished runs
+    resolve: Callable[[], RunConfig] | None = None       # the settings, once ready (a later stage's bodies)
+    resumed: RunLog | None = None
+    run_id: str | None = None                            # None: a new one (a resumed run keeps its own)
+
+
+@dataclass
+class Progress:
+    """What is done: the finished runs (before this session and in it) and the runs in flight."""
+    jobs_total: int
+    episodes_total: int
+    runs_total: int
+    jobs_finished: int = 0
+    episodes_finished: int = 0
+    runs_done: int = 0
+    session_episodes: int = 0            # episodes learned this session by runs finished in it
+    flights: dict = field(default_factory=dict)      # run id -> Flight
+    done: set = field(default_factory=set)           # the folders of the finished runs
+
+    def count(self, run: Scheduled, episodes: int) -> None:
+        """Count a finished run."""
+        self.done.add(run.folder.path)
+        self.runs_done += 1
+        self.jobs_finished += run.jobs
+        self.episodes_finished += episodes
+
+    def status(self, name: str, elapsed: float) -> CampaignStatus:
+        """The progress as a campaign's status; its ETA counts episodes (a later stage's
+        job is longer) learned this session, not those the bags of resumed runs gave back."""
+        flights = [f for f in self.flights.values() if f.last]
+        jobs = self.jobs_finished + sum(f.last.jobs_done for f in flights)
+        episodes = self.episodes_finished + sum(f.last.episodes for f in flights)
+        learned = self.session_episodes + sum(max(f.last.episodes - f.replayed, 0) for f in flights)
+        return CampaignStatus(campaign=name, runs_done=self.runs_done, runs_in_flight=len(self.flights),
+                              runs_total=self.runs_total, jobs_done=jobs, jobs_total=self.jobs_total,
+                              episodes=episodes, episodes_per_s=learned / elapsed if elapsed > 0 else 0.0,
+                              elapsed=elapsed,
+                              eta=elapsed / learned * (self.episodes_total - episodes) if learned else float("nan"))
+
+
+class Runner:
+    """Runs scheduled runs on a pool of its own, as the node `name`_`tag`; `report(status,
+    heard)` is called every STATUS_PERIOD with the status (named `label`) of all the runs
+    (heard None), and with each run status heard."""
+
+    def __init__(self, settings: PoolSettings, key_file: Path, key: Key, log_folder: Path, tag: str,
+                 in_flight: int, bodies_in_flight: int, name: str, label: str, say: Callable[[str], None],
+                 report: Callable[[CampaignStatus, RunStatus | None], None], record: bool = True,
+                 publish: bool = True):
+        self.settings, self.key_file, self.key, self.tag = settings, key_file, key, tag
+        self.log_folder, self.in_flight, self.bodies_in_flight = log_folder, in_flight, bodies_in_flight
+        self.name, self.label, self.say, self.report = name, label, say, report
+        self.record, self.publish = record, publish
+        self.scheduled: dict[str, Scheduled] = {}        # run id -> the run in flight
+
+    def run(self, pending: list[Scheduled], progress: Progress) -> int:
+        """Run `pending` to their ends: 0, 1 if a run or node failed (what is finished is
+        kept), 130 if interrupted."""
+        server, own = self.settings.server()
+        children = Children(self.key_file, server)
+        logs: dict[Path, object] = {}
+        self.log_folder.mkdir(parents=True, exist_ok=True)
+
+        def log_of(folder: Path):
+            """One handle a log file, appended to (vsr-launch's run and pool share one)."""
+            if folder not in logs:
+                logs[folder] = open(folder / "nodes.log", "a")
+            return logs[folder]
+        pool_log = log_of(self.log_folder)
+        own_server = [children.start([executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], pool_log,
+                                     keyed=False)] if own else []
+        slots = self.settings.slots_for(self.bodies_in_flight)
+        pool = Pool(lambda command: children.start(command, pool_log),
+                    pool_commands(self.tag, self.settings.workers, self.settings.learners, slots))
+        if not self.settings.learners or not self.settings.workers:
+            reach = f"<this host's address>:{DISCOVERY_PORT}" if own else server
+            self.say(f"no {'learners' if not self.settings.learners else 'workers'} here: the run waits for those "
+                     f"of other hosts (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
+                     f"{', ROS_DISCOVERY_SERVER=' + reach if server else ''}, --key {self.key_file})")
+        rclpy.init()
+        node = rclpy.create_node(f"{self.name}_{self.tag}")
+        trust = Trust(node, self.key)
+        flights = progress.flights
+
+        def heard(status: RunStatus) -> None:
+            flight = flights.get(status.run)
+            if flight is not None:
+                flight.last = status
+                self.report(progress.status(self.label, time.monotonic() - started), status)
+        trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
+        announced: set[str] = set()
+        trust.subscription(Run, topics.RUN, lambda r: announced.add(r.run), HEARD)
+        publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS) if self.publish else None
+        started, told, code = time.monotonic(), 0.0, 0
+        try:
+            while pending or flights:
+                rclpy.spin_once(node, timeout_sec=0.1)
+                while len(flights) < self.in_flight:
+                    run = next((r for r in pending if r.ready(progress.done)), None)
+                    if run is None:
+                        break
+                    pending.remove(run)
+                    flight = self._launch(run, children, log_of)
+                    flights[flight.run_id] = flight
+                if pending and not flights:
+                    raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
+                for flight in list(flights.values()):
+                    if flight.tend(announced, pool, self.say):
+                        del flights[flight.run_id]
+                        self._finish(flight, progress)
+                pool.keep(self.say)
+                if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
+                    told = time.monotonic()
+                    status = progress.status(self.label, told - started)
+                    self.report(status, None)
+                    if publish:
+                        publish(status)
+        except (Failed, DiedTooOften) as failure:
+            self.say(str(failure))
+            code = 1
+        except (KeyboardInterrupt, ExternalShutdownException):
+            self.say("interrupted: stopping the nodes")
+            code = 130
+        finally:
+            stop([p for f in flights.values() for p in f.processes()] + own_server + list(pool.processes.values()))
+            node.destroy_node()
+            rclpy.try_shutdown()
+            for log in logs.values():
+                log.close()
+        return code
+
+    def _launch(self, run: Scheduled, children: Children, log_of) -> Flight:
+        if run.resolve:
+            try:
+                run.config = run.resolve()
+            except (OSError, ValueError, KeyError) as error:
+                raise Failed(f"cannot take the bodies of {run.folder.path} from its evolution runs: {error!r}") \
+                    from None
+        resumed = run.resumed or resume_point(run.folder, run.config, self.say)
+        run.folder.path.mkdir(parents=True, exist_ok=True)
+        flight = Flight.start(children, run.config, run.folder, self.settings.verify, log_of(run.folder.path),
+                              resumed, run.run_id, record=self.record)
+        self.scheduled[flight.run_id] = run
+        return flight
+
+    def _finish(self, flight: Flight, progress: Progress) -> None:
+        """Count a run that finished this session, and what it learned in it."""
+        if self.record:
+            flight.folder.mark(flight.config)
+        episodes = flight.folder.episodes()
+        progress.count(self.scheduled.pop(flight.run_id), episodes)
+        progress.session_episodes += episodes - flight.replayed
+        self.say(f"finished {flight.folder.path}")
