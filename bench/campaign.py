@@ -8,14 +8,15 @@ again (--verify 0), so every worker episode is a learning one. The single-proces
 is the same runs evolved in this process, one after another (vsr-evolve's loop). They
 alternate (one process, two processes, campaign, one process, ...) so a drift of the
 machine's speed falls on all. A run waits at each generation's barrier for its slowest
-robot: only other runs' jobs keep the workers busy then. Prints `campaign_over_pool: X`
-last: the median campaign rate over 2 x the median single-process rate (goal >= 0.97).
+robot: only other runs' jobs keep the workers busy then. `campaign_over_pool` is the
+median campaign rate over 2 x the median single-process rate.
 
 What the machine allows: two processes, each evolving the same runs as the one process,
 started at once with nothing between them (no messages, no other process).
 `two_processes_over_pool` is their summed rate over 2 x the one process's rate: the most
 any pool of 2 workers can reach on this machine, since a campaign does all their work and
-more. `campaign_over_two_processes` is the campaign's rate over their summed rate.
+more. `campaign_over_two_processes`, printed last, is the campaign's rate over their summed
+rate (goal >= 0.95).
 
 Where the CPU goes: the CPU time of every process of the campaign (read from /proc while
 it runs, by executable; its pool's start-up included, its analysis not), per episode
@@ -155,9 +156,9 @@ def main() -> None:
     print(f"median: one process {one:.2f}, two processes {two:.2f}, campaign {campaign:.2f} episodes/s "
           f"({len(parse(CAMPAIGN, 'bench').runs())} runs, {CAMPAIGN['in_flight']} in flight, {WORKERS} workers)")
     print(f"cpu_over_one_process: {statistics.median(single_cpu) / statistics.median(pool_cpu):.2f}")
+    print(f"campaign_over_pool: {campaign / (WORKERS * one):.2f}")
     print(f"two_processes_over_pool: {two / (WORKERS * one):.2f}")
     print(f"campaign_over_two_processes: {campaign / two:.2f}")
-    print(f"campaign_over_pool: {campaign / (WORKERS * one):.2f}")
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ def fake_workers(names: list[str]) -> None:
 
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+
     from vsr_msgs_py.signing import key_of
     from vsr_msgs_py.spin import stop_on_signals
     from vsr_sim import worker_node

@@ -16,7 +16,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from throughput import identical, timed   # bench/, the script's folder, is on the path
+from throughput import identical, timed  # bench/, the script's folder, is on the path
+
 from vsr_sim.tasks import make_task
 
 POP, GENS, EVALS, TASK = 10, 2, 5, "steps"

@@ -33,8 +33,7 @@ from vsr_learner.strategies import SOCIAL, check_strategy
 from vsr_msgs.action import Learn
 from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import (body_to_msg, job_fields, parameters_from_msg, result_to_msg,
-                                 task_fields, task_to_msg)
+from vsr_msgs_py.convert import body_to_msg, job_fields, parameters_from_msg, result_to_msg, task_fields, task_to_msg
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run

@@ -7,8 +7,16 @@ conversion from a message raises ValueError naming the field that is wrong.
 """
 import numpy as np
 
-from vsr_msgs.msg import (Body, GenerationStats, LearningJob as LearningJobMsg, LearningResult, Run, RunExtras,
-                          Sample, Task)
+from vsr_msgs.msg import (
+    Body,
+    GenerationStats,
+    LearningJob as LearningJobMsg,
+    LearningResult,
+    Run,
+    RunExtras,
+    Sample,
+    Task,
+)
 
 BODY_SIDE = 5
 

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from evogym import WorldObject
 from PIL import Image, ImageDraw
 
-from evogym import WorldObject
 from vsr_sim import episode
 from vsr_sim.body import EMPTY, H_ACT, RIGID, SOFT, V_ACT
 from vsr_sim.observation import corner_points

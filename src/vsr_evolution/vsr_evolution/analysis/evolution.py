@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
 
-from matplotlib.ticker import MaxNLocator
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 from scipy.stats import false_discovery_control, mannwhitneyu
 
 from vsr_evolution.analysis.style import paper_name, plt, save, strategy_colours

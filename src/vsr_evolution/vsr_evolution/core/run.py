@@ -11,9 +11,9 @@ from typing import Callable
 import numpy as np
 
 from vsr_evolution.core.genotype import diversity, mutate, mutate_theta, random_body
+from vsr_learner.archive import Archive
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
-from vsr_learner.archive import Archive
 from vsr_learner.strategies import SOCIAL, Teacher, check_strategy
 from vsr_sim.body import parse as parse_body, to_text
 from vsr_sim.seeding import stream

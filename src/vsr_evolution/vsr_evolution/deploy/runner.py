@@ -15,8 +15,16 @@ from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
 from vsr_evolution.deploy.flight import Failed, Flight, resume_point
 from vsr_evolution.deploy.folder import RunFolder
-from vsr_evolution.deploy.pool import DISCOVERY_PORT, Children, DiedTooOften, Pool, PoolSettings, executable, \
-    pool_commands, stop
+from vsr_evolution.deploy.pool import (
+    DISCOVERY_PORT,
+    Children,
+    DiedTooOften,
+    Pool,
+    PoolSettings,
+    executable,
+    pool_commands,
+    stop,
+)
 from vsr_msgs.msg import CampaignStatus, Run, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import Key

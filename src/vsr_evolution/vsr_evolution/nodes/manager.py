@@ -42,17 +42,25 @@ from vsr_evolution.core.run import RunConfig, evolve
 from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_evolution.core.settings import config_of, settings
 from vsr_learner.job import LearningResult, episode_task
-from vsr_sim.workers import Workers
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunExtras, RunStatus
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import (body_to_msg, extras_to_msg, job_to_msg, result_fields, result_to_msg, run_to_msg,
-                                 stats_to_msg, task_to_msg)
+from vsr_msgs_py.convert import (
+    body_to_msg,
+    extras_to_msg,
+    job_to_msg,
+    result_fields,
+    result_to_msg,
+    run_to_msg,
+    stats_to_msg,
+    task_to_msg,
+)
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.tasks import make_task
+from vsr_sim.workers import Workers
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages

@@ -6,8 +6,15 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from vsr_msgs_py.bag.metadata import Topic, bag_metadata, channel_qos, read_metadata, write_metadata
-from vsr_msgs_py.bag.reader import (MCAP_ERRORS, BagInfo, EmptyFile, IncompleteBag, bag_info, closed_summary,
-                                    files_and_topics)
+from vsr_msgs_py.bag.reader import (
+    MCAP_ERRORS,
+    BagInfo,
+    EmptyFile,
+    IncompleteBag,
+    bag_info,
+    closed_summary,
+    files_and_topics,
+)
 from vsr_msgs_py.bag.writer import BagWriter
 
 

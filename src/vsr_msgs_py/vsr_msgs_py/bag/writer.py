@@ -12,8 +12,17 @@ from pathlib import Path
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
-from vsr_msgs_py.bag.metadata import (PROFILE, StorageFile, Topic, bag_metadata, message_definition, qos_dict,
-                                      to_yaml, type_hash, write_metadata)
+from vsr_msgs_py.bag.metadata import (
+    PROFILE,
+    StorageFile,
+    Topic,
+    bag_metadata,
+    message_definition,
+    qos_dict,
+    to_yaml,
+    type_hash,
+    write_metadata,
+)
 from vsr_msgs_py.bag.reader import IncompleteBag, read_bag
 
 CHUNK_SIZE = 768 * 1024  # libmcap's DefaultChunkSize, which rosbag2_storage_mcap keeps
