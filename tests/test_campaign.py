@@ -18,7 +18,7 @@ from test_launch import processes_on_domain
 from vsr_evolution.cli import campaign as campaign_cli
 from vsr_evolution.deploy import folder as run_folder
 from vsr_evolution.deploy.campaign import strays
-from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, difference, parse, preset, read
+from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, Campaign, parse, preset
 from vsr_evolution.core.run import RunConfig
 from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics
@@ -132,14 +132,14 @@ def test_a_missing_key_and_a_file_that_is_not_yaml(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("tasks: [simple\n")
     with pytest.raises(ValueError, match="is not YAML"):
-        read(path)
+        Campaign.load(path)
     with pytest.raises(ValueError, match="cannot read the campaign file"):
-        read(tmp_path / "none.yaml")
+        Campaign.load(tmp_path / "none.yaml")
 
 
 def test_difference_names_the_first_setting():
-    assert difference(campaign(), campaign()) == ""
-    assert difference(campaign(), campaign(in_flight=3)) == "in_flight: 2 against 3"
+    assert campaign().diff(campaign()) == ""
+    assert campaign().diff(campaign(in_flight=3)) == "in_flight: 2 against 3"
 
 
 def vsr_campaign(capsys, *args) -> tuple[int, str]:
@@ -196,7 +196,7 @@ def test_folders_the_plan_does_not_name_are_strays(tmp_path):
 def test_a_campaign_file_reads_numbers_as_ros_does(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(GOOD | {"budget": {}}).replace("budget: {}", "budget: {il_sigma: 1e-3}"))
-    assert read(path).budget["il_sigma"] == 0.001       # YAML 1.1 alone would make it a string
+    assert Campaign.load(path).budget["il_sigma"] == 0.001       # YAML 1.1 alone would make it a string
 
 
 def smoke_args(run) -> list[str]:
@@ -330,10 +330,10 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
     assert all((folder / run.folder / run_folder.FINISHED).exists() for run in runs)
     with monkeypatch.context() as patched:
         patched.setattr(run_folder, "read_run", lambda *_, **__: pytest.fail("a marked bag was read"))
-        assert out.finished(first.config) == out.episodes()
+        assert out.finished_episodes(first.config) == out.episodes()
         bag_file = next(out.bag.glob("*.mcap"))
         os.utime(bag_file, ns=(bag_file.stat().st_atime_ns, bag_file.stat().st_mtime_ns + 1))
         with pytest.raises(pytest.fail.Exception, match="a marked bag was read"):
-            out.finished(first.config)      # changed: read again
-    assert out.finished(first.config) == out.episodes()
+            out.finished_episodes(first.config)      # changed: read again
+    assert out.finished_episodes(first.config) == out.episodes()
     assert out.marked(first.config)      # marked again, as its files are now

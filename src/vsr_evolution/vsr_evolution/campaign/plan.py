@@ -93,6 +93,37 @@ class Campaign:
         return RunConfig(task=task, strategy=strategy, seed=seed, bodies=bodies, teacher_samples=teacher_samples,
                          **budget)
 
+    @classmethod
+    def load(cls, path: Path) -> "Campaign":
+        """The campaign of a YAML file; ValueError naming the file and what is wrong."""
+        try:
+            text = Path(path).read_text()
+        except OSError as error:
+            raise ValueError(f"cannot read the campaign file {path}: {error.strerror}") from None
+        try:
+            values = ros_yaml(text)
+        except yaml.YAMLError as error:
+            raise ValueError(f"{path} is not YAML: {error}") from None
+        return parse(values, str(path))
+
+    @classmethod
+    def named(cls, what: str) -> "Campaign":
+        """The campaign a command line names: a preset's name, else a file."""
+        return preset(what) if what in PRESETS and not Path(what).exists() else cls.load(Path(what))
+
+    def save(self, folder: Path) -> Path:
+        """Write the settings into the campaign's folder (FILE); its path."""
+        path = Path(folder) / FILE
+        path.write_text(yaml.safe_dump(self.as_dict(), sort_keys=False))
+        return path
+
+    def diff(self, other: "Campaign") -> str:
+        """The first setting in which the two campaigns differ ('' if none)."""
+        for key, value in self.as_dict().items():
+            if other.as_dict()[key] != value:
+                return f"{key}: {value!r} against {other.as_dict()[key]!r}"
+        return ""
+
     def as_dict(self) -> dict:
         """The settings as the campaign's folder keeps them (every default written out)."""
         return {"tasks": list(self.tasks), "strategies": list(self.strategies), "seeds": list(self.seeds),
@@ -233,41 +264,9 @@ def _count(value) -> bool:
     return _seed(value) and value > 0
 
 
-def read(path: Path) -> Campaign:
-    """The campaign of a YAML file; ValueError naming the file and what is wrong."""
-    try:
-        text = Path(path).read_text()
-    except OSError as error:
-        raise ValueError(f"cannot read the campaign file {path}: {error.strerror}") from None
-    try:
-        values = ros_yaml(text)
-    except yaml.YAMLError as error:
-        raise ValueError(f"{path} is not YAML: {error}") from None
-    return parse(values, str(path))
-
-
 def preset(name: str) -> Campaign:
     """A campaign shipped with the package (PRESETS)."""
     if name not in PRESETS:
         raise ValueError(f"no preset {name!r}; the presets are {', '.join(PRESETS)}")
     text = resources.files("vsr_evolution").joinpath("campaign", "presets", f"{name}.yaml").read_text()
     return parse(ros_yaml(text), f"preset {name}")
-
-
-def given(what: str) -> Campaign:
-    """The campaign a command line names: a preset's name, else a file."""
-    return preset(what) if what in PRESETS and not Path(what).exists() else read(Path(what))
-
-
-def write(campaign: Campaign, folder: Path) -> Path:
-    path = Path(folder) / FILE
-    path.write_text(yaml.safe_dump(campaign.as_dict(), sort_keys=False))
-    return path
-
-
-def difference(a: Campaign, b: Campaign) -> str:
-    """The first setting in which two campaigns differ ('' if none)."""
-    for key, value in a.as_dict().items():
-        if b.as_dict()[key] != value:
-            return f"{key}: {value!r} against {b.as_dict()[key]!r}"
-    return ""

@@ -27,7 +27,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from vsr_evolution.campaign.plan import PRESETS
-from vsr_evolution.deploy.campaign import run_campaign, settle
+from vsr_evolution.deploy.campaign import run_campaign, settled_campaign
 from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings
 from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_msgs_py.text import seconds
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     bar = Bar()
     try:
         settings = pool_settings(options)
-        folder, campaign = settle(options.campaign, options.out, options.resume)
+        folder, campaign = settled_campaign(options.campaign, options.out, options.resume)
         code = run_campaign(folder, campaign, settings, say, bar)
     except ValueError as error:
         parser.error(str(error))

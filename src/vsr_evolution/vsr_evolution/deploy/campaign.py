@@ -10,7 +10,7 @@ from typing import Callable
 import numpy as np
 
 from vsr_evolution.analysis.report import analyze_campaign
-from vsr_evolution.campaign.plan import FILE, PRESETS, Campaign, PlannedRun, difference, given, read, write
+from vsr_evolution.campaign.plan import FILE, PRESETS, Campaign, PlannedRun
 from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
@@ -18,7 +18,7 @@ from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_sim.body import to_text
 
 
-def settle(name: str | None, out: Path | None, resume: Path | None) -> tuple[Path, Campaign]:
+def settled_campaign(name: str | None, out: Path | None, resume: Path | None) -> tuple[Path, Campaign]:
     """The campaign's folder and settings, a new one's folder made with its campaign.yaml;
     ValueError for a bad file, or a folder that is not the campaign's or would be
     overwritten (nothing is written then)."""
@@ -27,15 +27,15 @@ def settle(name: str | None, out: Path | None, resume: Path | None) -> tuple[Pat
             raise ValueError("give --out for a new campaign or --resume for one that was stopped, not both")
         if not (resume / FILE).exists():
             raise ValueError(f"{resume} is not a campaign's folder: it has no {FILE}")
-        campaign = read(resume / FILE)
-        other = name and difference(campaign, given(name))
+        campaign = Campaign.load(resume / FILE)
+        other = name and campaign.diff(Campaign.named(name))
         if other:
             raise ValueError(f"{resume} is a campaign of other settings than {name} ({other}: the folder's first); "
                              f"resume it without naming a campaign, or choose another folder")
         return resume, campaign
     if not name or not out:
         raise ValueError(f"give a campaign (a file, or one of {', '.join(PRESETS)}) and --out DIR, or --resume DIR")
-    campaign = given(name)
+    campaign = Campaign.named(name)
     if out.exists() and not out.is_dir():
         raise ValueError(f"{out} is a file: a campaign needs a folder of its own")
     if (out / FILE).exists():
@@ -75,7 +75,7 @@ def schedule(folder: Path, runs: list[PlannedRun]) -> tuple[list[Scheduled], Pro
         episodes = None               # its bodies are not evolved yet, or it is not finished
         if ready(progress.done):
             scheduled.config = planned.resolved(best_in(folder)).config
-            episodes = scheduled.folder.finished(scheduled.config)
+            episodes = scheduled.folder.finished_episodes(scheduled.config)
         if episodes is None:
             pending.append(scheduled)
         else:
@@ -91,7 +91,7 @@ def run_campaign(folder: Path, campaign: Campaign, settings: PoolSettings, say: 
     key_file, key = pool_key(settings.key, folder, say)
     folder.mkdir(parents=True, exist_ok=True)
     if not (folder / FILE).exists():
-        write(campaign, folder)
+        campaign.save(folder)
     runs = campaign.runs()
     for stray in strays(folder, runs):
         say(f"{stray} is not a run of this campaign's plan (an earlier layout's?): left as it is, not used")

@@ -103,8 +103,9 @@ class Flight:
                                     "--name", f"recorder_{self.run_id[:8]}"] + (["--append"] if append else []),
                                    self.log)
 
-    def tend(self, announced: set, pool: Pool, say: Callable[[str], None]) -> bool:
-        """True once the run has finished and its bag is whole; Failed if it cannot go on."""
+    def finished(self, announced: set, pool: Pool, say: Callable[[str], None]) -> bool:
+        """True once the run has finished and its bag is whole, starting its recorder (again)
+        meanwhile as needed; Failed if it cannot go on."""
         if self.record and self.recorder is None and self.run_id in announced:    # a resumed run is read
             self.recorder = self._recorder(append=True)
         if self.recorder is not None and self.recorder.poll() not in (None, 0) and self.manager.poll() is None:

@@ -34,7 +34,7 @@ class RunFolder:
         """The episodes of a run whose files are written (the last row of its generations.csv)."""
         return int((self.path / GENERATIONS).read_text().splitlines()[-1].rsplit(",", 1)[1])
 
-    def finished(self, config: RunConfig) -> int | None:
+    def finished_episodes(self, config: RunConfig) -> int | None:
         """The episodes of the run if its files are written and its bag is whole, None if
         it is not finished; ValueError if its bag is another run's. A bag found whole once
         is not read again while its files are unchanged: a paper-size run's bag is 1.3 GB."""

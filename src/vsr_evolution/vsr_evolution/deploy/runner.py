@@ -148,7 +148,7 @@ class Runner:
                 if pending and not flights:
                     raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
                 for flight in list(flights.values()):
-                    if flight.tend(announced, pool, self.say):
+                    if flight.finished(announced, pool, self.say):
                         del flights[flight.run_id]
                         self._finish(flight, progress)
                 pool.keep(self.say)

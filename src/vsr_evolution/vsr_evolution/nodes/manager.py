@@ -66,7 +66,7 @@ ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy 
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 
 
-def resumed(bag: str, given: dict) -> RunLog:
+def resume_log(bag: str, given: dict) -> RunLog:
     """The run to resume from its bag; ValueError if settings are given besides it."""
     clash = sorted(set(given) & {f.name for f in dataclasses.fields(RunConfig)})
     if clash:
@@ -79,7 +79,7 @@ class Manager(Node):
         super().__init__("manager", automatically_declare_parameters_from_overrides=True)
         given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
         values = settings({name: value for name, value in given.items() if name not in ROS_OWN})
-        self.log = resumed(values["resume"], given) if values["resume"] else None
+        self.log = resume_log(values["resume"], given) if values["resume"] else None
         if self.log:
             values |= self.log.config.as_dict() | {"run_id": self.log.run}
         for name, value in values.items():
