@@ -10,97 +10,12 @@
 """
 import argparse
 import sys
-import time
 from pathlib import Path
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.executors import ExternalShutdownException
 
-from vsr_evolution.core.runlog import read_run
-from vsr_learner.job import LearningJob, episode_task
-from vsr_sim.episode import Arena
-
-MAX_PAUSE = 5.0              # seconds: a longer pause in a recording (a resumed run's downtime) is played as this
-ACK_TIMEOUT = 5.0            # seconds play waits, at its end, for subscribers to take what it published
-KEPT = 1000                  # messages a publisher keeps for late subscribers (a generation's results)
-
-
-def replay_robot(options) -> int:
-    log = read_run(options.bag, options.run, results="brains")
-    if options.best:                                   # the robot of q*: the best of its generation
-        options.generation, options.rank = log.best[0], 0
-    elif options.generation is None:
-        raise ValueError("say which robot: --generation G [--rank K], or --best")
-    body, result = log.robot(options.generation, options.rank)
-    config = log.config
-    job = LearningJob(options.generation, result.robot, body, config.make_task(options.generation),
-                      seed=config.seed, catch_per_episode=config.catch_per_episode)
-    task = episode_task(job, result.best_index)
-    trace = [] if options.render else None
-    q = Arena(body, task).run(result.brain, trace)
-    same = q == result.fitness
-    print(f"run {log.run}, generation {options.generation}, rank {options.rank}: robot {result.robot} on "
-          f"{task.name}; recorded q = {result.fitness!r}, replayed q = {q!r}: "
-          f"{'identical' if same else 'DIFFERENT'}")
-    if options.render:
-        from vsr_sim.render import render
-        drawn = render(body, task, trace, options.render)
-        print(f"drawn: {drawn['path']} ({drawn['frames']} frames, {drawn['bytes'] // 1024} KiB)")
-    return 0 if same else 1
-
-
-def adapted_qos(offered: list[dict]) -> QoSProfile:
-    """QoS that matches every offered profile (qos_dict()s of a bag) and loses nothing they keep:
-    reliable and transient-local where all of them are, as rosbag2's adaptive QoS; endpoint
-    QoS does not tell the depth, so up to KEPT messages are kept."""
-    def every(policy, value):
-        return bool(offered) and all(q.get(policy) == value for q in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=KEPT,
-                      reliability=ReliabilityPolicy.RELIABLE if every("reliability", "reliable")
-                      else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if every("durability", "transient_local")
-                      else DurabilityPolicy.VOLATILE)
-
-
-def play(options) -> int:
-    import rclpy
-    from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
-
-    from vsr_msgs_py.bag import check, messages
-    from vsr_msgs_py.interfaces import message_type
-
-    info = check(options.bag)
-    wanted = options.topics or sorted(info.topics)
-    unknown = sorted(set(wanted) - set(info.topics))
-    if unknown:
-        raise ValueError(f"{options.bag} has no topic {', '.join(unknown)}; it has {', '.join(sorted(info.topics))}")
-    rclpy.init()
-    node = rclpy.create_node("replay")
-    publishers = {name: node.create_publisher(message_type(info.topics[name][0]), name, adapted_qos(info.qos[name]))
-                  for name in wanted}
-    time.sleep(options.delay)                       # as ros2 bag play --delay: subscribers discover us
-    count, started, first, previous = 0, time.monotonic(), None, None
-    try:
-        for topic, _, data, log_time in messages(options.bag, topics=wanted):
-            first = log_time if first is None else first
-            if previous is not None and log_time - previous > MAX_PAUSE * 1e9:
-                first += log_time - previous - int(MAX_PAUSE * 1e9)     # a stopped run's downtime
-            previous = log_time
-            delay = started + (log_time - first) / 1e9 / options.rate - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            publishers[topic].publish(data)
-            count += 1
-        for publisher in publishers.values():      # latched messages reach the subscribers before we go
-            publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-        print(f"published {count} messages on {len(publishers)} topics in {time.monotonic() - started:.1f} s")
-    except (KeyboardInterrupt, ExternalShutdownException):
-        print(f"interrupted after {count} messages", file=sys.stderr)
-        return 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+from vsr_evolution.analysis.replay import replayed_robot
+from vsr_msgs_py.bag.play import play
 
 
 def main(argv=None) -> int:
@@ -125,7 +40,24 @@ def main(argv=None) -> int:
     if options.command == "play" and not options.rate > 0:
         parser.error("--rate must be > 0")
     try:
-        return play(options) if options.command == "play" else replay_robot(options)
+        if options.command == "play":
+            try:
+                count, topics = play(options.bag, options.topics, options.rate, options.delay)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                print("interrupted", file=sys.stderr)
+                return 130
+            print(f"published {count} messages on {topics} topics")
+            return 0
+        replayed = replayed_robot(options.bag, options.run, options.generation, options.rank, options.best,
+                                  options.render)
     except (ValueError, RuntimeError) as error:
         print(f"vsr-replay: {error}", file=sys.stderr)
         return 1
+    same = replayed.q == replayed.recorded_q
+    print(f"run {replayed.run}, generation {replayed.generation}, rank {replayed.rank}: robot {replayed.robot} on "
+          f"{replayed.task}; recorded q = {replayed.recorded_q!r}, replayed q = {replayed.q!r}: "
+          f"{'identical' if same else 'DIFFERENT'}")
+    if replayed.drawn:
+        drawn = replayed.drawn
+        print(f"drawn: {drawn['path']} ({drawn['frames']} frames, {drawn['bytes'] // 1024} KiB)")
+    return 0 if same else 1
