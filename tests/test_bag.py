@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from vsr_msgs.msg import (Body, Generation, GenerationStats, LearningResult, Run, RunStatus,
                           Sample)
 
-from vsr_evolution.cli import bag as bag_cli
+from vsr_msgs_py.cli import bag as bag_cli
 from vsr_msgs_py import bag
 
 HERE = Path(__file__).parent

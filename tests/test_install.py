@@ -9,7 +9,7 @@ import sys
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-PACKAGES = ("vsr_sim", "vsr_learner", "vsr_evolution")
+PACKAGES = ("vsr_msgs", "vsr_sim", "vsr_learner", "vsr_evolution")
 
 
 def declared_executables():
@@ -30,7 +30,7 @@ def test_import(module):
     importlib.import_module(module)
 
 
-@pytest.mark.parametrize("package", PACKAGES + ("vsr_msgs",))
+@pytest.mark.parametrize("package", PACKAGES)
 def test_ament_index_has_package(package):
     share = get_package_share_directory(package)
     with open(os.path.join(share, "package.xml")) as f:

@@ -166,10 +166,11 @@ step_evogym() {
   fi
 }
 
-# The project's packages, each reinstalled only when its files changed. vsr_msgs first:
-# the others' nodes import it.
+# The project's packages, each reinstalled only when its files changed. vsr_msgs last: a
+# command that moved to it from another package (vsr-key) is removed with that package's
+# older install.
 step_packages() {
-  for pkg in vsr_msgs_py vsr_sim vsr_learner vsr_evolution; do
+  for pkg in vsr_sim vsr_learner vsr_evolution vsr_msgs_py; do
     fresh "$pkg" "src/$pkg" && continue
     say "installing src/$pkg"
     run "install $pkg" "read the log, fix src/$pkg, then: make setup" \

@@ -11,11 +11,8 @@ executables = {
     "launch": "vsr_evolution.cli.launch:main",
     "manager": "vsr_evolution.nodes.manager:main",
     "recorder": "vsr_evolution.nodes.recorder:main",
-    "bag": "vsr_evolution.cli.bag:main",
     "replay": "vsr_evolution.cli.replay:main",
     "analyze": "vsr_evolution.cli.analyze:main",
-    "key": "vsr_evolution.cli.key:main",
-    "discovery": "vsr_evolution.cli.discovery:main",
     "campaign": "vsr_evolution.cli.campaign:main",
 }
 

@@ -52,5 +52,10 @@ if(SKBUILD)
 endif()
 
 ament_python_install_package(vsr_msgs_py)
+# `ros2 run vsr_msgs <exe>` runs lib/vsr_msgs/<exe>: the one wrapper of every package,
+# which runs the console script vsr-<exe> (pyproject.toml's [project.scripts]).
+foreach(exe key bag discovery)
+  install(PROGRAMS scripts/ros2_run_wrapper DESTINATION lib/${PROJECT_NAME} RENAME ${exe})
+endforeach()
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()

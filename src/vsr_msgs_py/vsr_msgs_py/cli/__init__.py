@@ -1,0 +1,1 @@
+"""The commands of the interface package: vsr-key, vsr-bag and vsr-discovery."""
