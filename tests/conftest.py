@@ -1,8 +1,8 @@
 """Test-wide set-up: keep ROS traffic of the tests on this machine, every test on a
 ROS domain of its own, so that no node or latched message of one test reaches another,
 and one deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key()
-signs for the test itself), and vsr-evolve's files made once per session for each
-set of run options the tests compare the system with."""
+signs for the test itself), and vsr-evolve's files made once per session for each set
+of run options the tests compare the system with (`reference`: those of ros_helpers.ARGS)."""
 import itertools
 import os
 import random
@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from ros_helpers import ARGS, FILES
 
 from vsr_msgs_py.signing import ENV, new_key
 
@@ -64,3 +65,9 @@ def evolved(tmp_path_factory):
             made[tuple(args)] = out
         return made[tuple(args)]
     return run
+
+
+@pytest.fixture
+def reference(evolved):
+    """The bytes of vsr-evolve's FILES for ros_helpers.ARGS, the run the system's are compared with."""
+    return [(evolved(ARGS) / f).read_bytes() for f in FILES]

@@ -1,12 +1,29 @@
-"""Helpers of the tests that run nodes in real processes."""
+"""Helpers of the tests that run nodes in real processes: starting and stopping them,
+finding them by their ROS domain, signing for the test, reading the bags they write,
+and the run several test files compare the system with vsr-evolve on."""
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from vsr_evolution.core.run import RunConfig
+from vsr_msgs_py import bag
 from vsr_msgs_py.signing import ENV, Key
+
+# The run of test_system, test_hosts and test_hostile's liar, as a RunConfig and as options; conftest's
+# `reference` is vsr-evolve's FILES of it.
+CONFIG = RunConfig(task="steps", strategy="best-many", pop=4, gens=2, evals=4, n0=2, seed=8)
+ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "2", "--evals", "4",
+        "--n0", "2", "--seed", "8"]
+# The files of a run that must be byte-identical to vsr-evolve's.
+FILES = ("generations.csv", "result.json")
 
 
 def key() -> Key:
@@ -64,3 +81,36 @@ def call(executor, client, req):
     executor.spin_until_future_complete(future, timeout_sec=120)
     assert future.done(), "no answer from the service"
     return future.result()
+
+
+def processes_on_domain(domain: int) -> dict[int, str]:
+    """Command lines by PID of the processes (but this one) started on ROS domain `domain`."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            if f"ROS_DOMAIN_ID={domain}".encode() in environ:
+                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:                     # gone meanwhile, or not ours to read
+            continue
+    return found
+
+
+def read_rosbags(directory):
+    """(topic, time, message) with types only from the bag's own schemas (no typestore)."""
+    with AnyReader([Path(directory)]) as reader:
+        return [(c.topic, t, reader.deserialize(raw, c.msgtype))
+                for c, t, raw in reader.messages()]
+
+
+def read_mcap(directory):
+    """(topic, time, message) of every file of the bag, by mcap_ros2 from the files' schemas."""
+    out = []
+    for path in bag.check(directory).files:
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            out += [(ch.topic, m.log_time, decoded)
+                    for _, ch, m, decoded in reader.iter_decoded_messages(log_time_order=False)]
+    return out

@@ -13,10 +13,10 @@ import yaml
 from ament_index_python.packages import get_package_share_directory
 from mcap.reader import make_reader
 from mcap.writer import Writer
-from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration, Infinite
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from rclpy.serialization import serialize_message
+from ros_helpers import read_mcap, read_rosbags
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
 from vsr_msgs.msg import (Body, Generation, GenerationStats, LearningResult, Run, RunStatus,
@@ -77,23 +77,6 @@ def assert_same(want, got):
                     assert_same(x, y)
                 else:
                     assert x == y, name
-
-
-def read_rosbags(directory):
-    """(topic, time, message) with types only from the bag's own schemas (no typestore)."""
-    with AnyReader([Path(directory)]) as reader:
-        return [(c.topic, t, reader.deserialize(raw, c.msgtype))
-                for c, t, raw in reader.messages()]
-
-
-def read_mcap(directory):
-    out = []
-    for path in bag.check(directory).files:
-        with open(path, 'rb') as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            out += [(ch.topic, m.log_time, decoded)
-                    for _, ch, m, decoded in reader.iter_decoded_messages(log_time_order=False)]
-    return out
 
 
 def resumed():

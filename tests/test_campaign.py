@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from ros_helpers import executable, key, output, start
-from test_launch import processes_on_domain
+from ros_helpers import FILES, executable, key, output, processes_on_domain, start
 
 from vsr_evolution.cli import campaign as campaign_cli
 from vsr_evolution.deploy import folder as run_folder
@@ -25,7 +24,6 @@ from vsr_msgs_py import topics
 from vsr_sim.body import to_text
 
 SMOKE = preset("smoke")
-FILES = ("generations.csv", "result.json")
 GOOD = {"tasks": ["steps", "carry"], "strategies": ["no-bo", "best-many"], "seeds": 2,
         "budget": {"pop": 4, "gens": 2, "evals": 5, "n0": 2}, "stages": ["evolution"], "in_flight": 2}
 

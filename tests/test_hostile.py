@@ -15,9 +15,7 @@ import pytest
 import rclpy
 from action_msgs.srv import CancelGoal
 from rclpy.action import ActionServer
-from ros_helpers import executable, key, output, signed, start, stop
-from test_launch import processes_on_domain
-from test_system import CONFIG, FILES, reference  # noqa: F401 (a fixture)
+from ros_helpers import CONFIG, FILES, executable, key, output, processes_on_domain, signed, start, stop
 
 from vsr_evolution.deploy.flight import manager_arguments
 from vsr_learner.bo import BOSettings

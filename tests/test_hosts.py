@@ -9,22 +9,11 @@ import time
 
 import pytest
 from netns import Hosts
-from ros_helpers import executable, output, start, stop
-from test_bag import read_mcap
-from test_system import ARGS, FILES
+from ros_helpers import ARGS, FILES, executable, output, read_mcap, start, stop
 
 from vsr_msgs_py import topics
 
 SUBNET = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}      # the tests' default is LOCALHOST
-
-
-@pytest.fixture
-def reference(evolved):
-    return evolved(ARGS)
-
-
-def same_files(out, reference):
-    return all((out / name).read_bytes() == (reference / name).read_bytes() for name in FILES)
 
 
 @pytest.mark.slow
@@ -50,7 +39,7 @@ def test_a_cluster_without_multicast_runs_through_a_discovery_server(reference, 
                 stop(process)
     said, log = output(launcher), (out / "nodes.log").read_text()
     assert "no learners here: the run waits for those of other hosts" in said
-    assert same_files(out, reference)
+    assert [(out / f).read_bytes() for f in FILES] == reference
     assert "Server is running" in log and "learner /learner_c/learn joined" in log, log
     assert re.search(r"\[manager_[0-9a-f]{8}\]", log) and re.search(r"\[recorder_[0-9a-f]{8}\]", log), log
     results = {(m.generation, m.robot) for topic, _, m in read_mcap(out / "bag") if topic == topics.RESULTS}
@@ -83,7 +72,7 @@ def test_a_host_cut_off_for_20_s_costs_nothing(reference, tmp_path):
         finally:
             for process in remote:
                 stop(process)
-    assert same_files(out, reference)
+    assert [(out / f).read_bytes() for f in FILES] == reference
     said = output(remote[1])
     left = said.index("worker /worker_b/evaluate_episode fell silent")
     assert "worker /worker_b/evaluate_episode joined" in said[left:], said

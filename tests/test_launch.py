@@ -1,14 +1,13 @@
 """Starting and stopping the system as a user does: a params file, bad settings, Ctrl-C.
 (A head host and nodes on other hosts: test_hosts.py.)"""
 import json
-import os
 import signal
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import executable, output, start
+from ros_helpers import executable, output, processes_on_domain, start
 
 RUN_YAML = """\
 manager:
@@ -26,21 +25,6 @@ manager:
 
 def run(*args):
     return subprocess.run([executable(args[0]), *args[1:]], capture_output=True, text=True, timeout=600)
-
-
-def processes_on_domain(domain: int) -> dict[int, str]:
-    """Command lines by PID of the processes (but this one) started on ROS domain `domain`."""
-    found = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            environ = (entry / "environ").read_bytes().split(b"\0")
-            if f"ROS_DOMAIN_ID={domain}".encode() in environ:
-                found[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:                     # gone meanwhile, or not ours to read
-            continue
-    return found
 
 
 @pytest.mark.slow

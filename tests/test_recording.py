@@ -11,14 +11,11 @@ import numpy as np
 import pytest
 import yaml
 from PIL import Image
-from ros_helpers import executable, output, start
-from test_bag import read_mcap, read_rosbags
-from test_launch import processes_on_domain
+from ros_helpers import FILES, executable, output, processes_on_domain, read_mcap, read_rosbags, start
 
 from vsr_msgs_py import topics
 
 SETTINGS = ["--task", "steps", "--pop", "3", "--evals", "3", "--n0", "2", "--workers", "2"]
-FILES = ("generations.csv", "result.json")
 
 
 def run(*args, ok=True):

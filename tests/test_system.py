@@ -10,26 +10,15 @@ import pytest
 import rclpy
 from rclpy.action import ActionServer, GoalResponse
 from rclpy.task import Future
-from ros_helpers import executable, key, output, signed, start, stop
+from ros_helpers import ARGS, CONFIG, FILES, executable, key, output, signed, start, stop
 
 from vsr_evolution.deploy.flight import manager_arguments
-from vsr_evolution.core.run import RunConfig
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import LearningResult, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import samples_to_msgs
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.trust import Trust
-
-CONFIG = RunConfig(task="steps", strategy="best-many", pop=4, gens=2, evals=4, n0=2, seed=8)
-ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "2", "--evals", "4",
-        "--n0", "2", "--seed", "8"]
-FILES = ("generations.csv", "result.json")
-
-
-@pytest.fixture
-def reference(evolved):
-    return [(evolved(ARGS) / f).read_bytes() for f in FILES]
 
 
 @pytest.mark.slow
