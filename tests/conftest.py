@@ -1,8 +1,9 @@
 """Test-wide set-up: keep ROS traffic of the tests on this machine, every test on a
-ROS domain of its own, so that no node or latched message of one test reaches another,
-and one deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key()
-signs for the test itself), and vsr-evolve's files made once per session for each set
-of run options the tests compare the system with (`reference`: those of ros_helpers.ARGS)."""
+ROS domain of its own (and a module's scenario, run once for its tests, on one of the
+module's own), so that no node or latched message of one test reaches another, and one
+deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key() signs for
+the test itself), and vsr-evolve's files made once per session for each set of run
+options the tests compare the system with (`reference`: those of ros_helpers.ARGS)."""
 import itertools
 import os
 import random
@@ -31,6 +32,17 @@ def ros_domain(monkeypatch):
     domain = next(_DOMAINS)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     return domain
+
+
+@pytest.fixture(scope="module")
+def module_domain():
+    """A ROS domain of the module's own, ROS_DOMAIN_ID while the module runs, for a
+    module-scoped fixture that runs a scenario once for several tests (each test still
+    has its own ros_domain, which overrides it while the test runs)."""
+    with pytest.MonkeyPatch.context() as patch:
+        domain = next(_DOMAINS)
+        patch.setenv("ROS_DOMAIN_ID", str(domain))
+        yield domain
 
 
 @pytest.fixture

@@ -1,6 +1,7 @@
 """Helpers of the tests that run nodes in real processes: starting and stopping them,
 finding them by their ROS domain, signing for the test, reading the bags they write,
 and the run several test files compare the system with vsr-evolve on."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -96,6 +97,23 @@ def processes_on_domain(domain: int) -> dict[int, str]:
         except OSError:                     # gone meanwhile, or not ours to read
             continue
     return found
+
+
+@contextlib.contextmanager
+def spinning(domain: int):
+    """(context, executor): an rclpy context on the domain and a single-threaded executor
+    on it, both shut down after; for a module-scoped fixture, which cannot use the
+    function-scoped ros_context and executor."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        yield context, executor
+    finally:
+        executor.shutdown()
+        context.try_shutdown()
 
 
 def read_rosbags(directory):

@@ -1,18 +1,20 @@
 """Campaigns: the file and its checks, the runs it makes in every stage, and vsr-campaign
 on a real pool of nodes, killed in a later stage and resumed, against vsr-evolve's files."""
+import contextlib
 import json
 import os
 import re
 import signal
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 import yaml
-from ros_helpers import FILES, executable, key, output, processes_on_domain, start
+from ros_helpers import FILES, executable, key, output, processes_on_domain, spinning, start
 
 from vsr_evolution.cli import campaign as campaign_cli
 from vsr_evolution.deploy import folder as run_folder
@@ -233,22 +235,29 @@ def same_as_evolve(folder: Path, references: dict) -> None:
         assert [(folder / run / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES], run
 
 
-@pytest.mark.slow
-def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analysis_and_progress(
-        tmp_path, references, ros_context, executor, ros_domain, monkeypatch):
-    """All three stages, two runs at once, on one pool of 1 learner and 2 workers. SIGKILL
-    once the evolution stage is done and a later stage's run is in flight; --resume keeps
-    the finished runs as they are and ends with vsr-evolve's files, and the analysis of
-    every stage, though its learner and a worker are killed while it learns (the campaign
-    starts them again, and the managers take the new learner for new). A watcher hears
-    the campaign's progress on /vsr/campaign, signed. A finished run's bag is read again
-    only once its files change."""
-    node = rclpy.create_node("watcher", context=ros_context)
-    heard = []
-    node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
-    executor.add_node(node)
-    folder = tmp_path / "c"
-    process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
+@dataclass
+class KilledAndResumed:
+    """What the smoke campaign, killed and resumed, left and said (see `killed_and_resumed`)."""
+    folder: Path
+    heard_first: list       # CampaignStatus messages on /vsr/campaign before the SIGKILL
+    heard: list             # and all of them, of both sessions
+    left: dict              # processes on the domain once the SIGKILLed session's nodes had time to end
+    going: list             # the later stages' runs in flight at the SIGKILL
+    evolved: list           # the evolution stage's result.json files, all there at the SIGKILL
+    kept: list              # and their mtimes then
+    killed: list            # command lines of the nodes SIGKILLed while the resumed session learned
+    said: str               # what the resumed session printed
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(tmp_path_factory, module_domain) -> KilledAndResumed:
+    """The smoke campaign, run once for the tests below: all three stages, two runs at once,
+    on one pool of 1 learner and 2 workers. SIGKILLed once the evolution stage is done and a
+    later stage's run is in flight, then --resume'd; its learner and a worker are SIGKILLed
+    while it learns. A watcher hears the progress on /vsr/campaign. The fixture fails (its
+    tests error) if the first session ends or stalls before the SIGKILL, or the resumed one
+    does not end with 0 within the 600 s both sessions have."""
+    folder = tmp_path_factory.mktemp("campaign") / "c"
     runs = SMOKE.runs()
     evolved = [folder / run.folder / "result.json" for run in runs if run.stage == "evolution"]
 
@@ -256,76 +265,225 @@ def test_the_smoke_campaign_killed_and_resumed_gives_vsr_evolves_files_its_analy
         """The later stages' runs with a bag and no files yet."""
         return [run.folder for run in runs if run.stage != "evolution" and (folder / run.folder / "bag").exists()
                 and not (folder / run.folder / "result.json").exists()]
-    deadline = time.monotonic() + 600
-    while not (all(map(Path.exists, evolved)) and in_flight()) and process.poll() is None \
-            and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.1)
-    assert process.poll() is None, output(process)
-    kept = [path.stat().st_mtime_ns for path in evolved]
-    os.kill(process.pid, signal.SIGKILL)            # its nodes run in sessions of their own and end with it
-    process.wait()
-    going = in_flight()
-    while processes_on_domain(ros_domain) and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.1)
-    assert processes_on_domain(ros_domain) == {}
-    assert max(msg.runs_in_flight for msg in heard) == 2
+
     def joined() -> int:
         """The learners the runs' managers heard join, in this session and the first (their
         action is <learner>/learn; the managers hear workers join too)."""
         return sum(log.read_text().count("/learn joined") for log in folder.glob("*/*/*/seed*/nodes.log"))
-    resumed, before, killed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"]), \
-        joined(), []
-    while resumed.poll() is None and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.1)
-        if not killed and joined() > before:        # a manager with jobs to give knows the learner
-            nodes = processes_on_domain(ros_domain)
-            killed = [pid for pid, command in sorted(nodes.items()) if "vsr-learner" in command][:1] + \
-                [pid for pid, command in sorted(nodes.items()) if "vsr-worker" in command][:1]
-            for pid in killed:
-                os.kill(pid, signal.SIGKILL)
-    assert resumed.wait(timeout=60) == 0, output(resumed) + (folder / "nodes.log").read_text()
-    assert len(killed) == 2
-    for _ in range(20):                             # the last status, if it is still on its way
-        executor.spin_once(timeout_sec=0.05)
-    said = output(resumed)
-    done = int(re.search(rf"campaign {folder}: 7 runs, (\d+) finished, \d+ to run", said).group(1))
-    assert "learner 0 ended (exit -9); starting another (1 of 5)" in said and \
-        re.search(r"worker \d ended \(exit -9\); starting another \(1 of 5\)", said), said
-    managers = "".join((folder / run.folder / "nodes.log").read_text() for run in runs
+    started = []
+    with spinning(module_domain) as (context, executor):
+        node = rclpy.create_node("watcher", context=context)
+        heard = []
+        node.create_subscription(CampaignStatus, topics.CAMPAIGN, heard.append, topics.CAMPAIGN_QOS)
+        executor.add_node(node)
+        try:
+            process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
+            started.append(process)
+            deadline = time.monotonic() + 600
+            while not (all(map(Path.exists, evolved)) and in_flight()):
+                assert process.poll() is None, "the campaign ended before the kill:\n" + output(process)
+                assert time.monotonic() < deadline, "no later stage's run in flight in 600 s:\n" + output(process)
+                executor.spin_once(timeout_sec=0.1)
+            kept = [path.stat().st_mtime_ns for path in evolved]
+            os.kill(process.pid, signal.SIGKILL)        # its nodes run in sessions of their own and end with it
+            process.wait()
+            going = in_flight()
+            while processes_on_domain(module_domain) and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+            left, heard_first = processes_on_domain(module_domain), list(heard)
+            for pid in left:                            # for test_a_sigkilled_campaign_takes_its_nodes_with_it
+                with contextlib.suppress(ProcessLookupError):   # to fail alone, the resumed session runs without them
+                    os.kill(pid, signal.SIGKILL)
+            resumed, before, killed = start([executable("vsr-campaign"), "--resume", str(folder), "--workers", "2"]), \
+                joined(), []
+            started.append(resumed)
+            while resumed.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.1)
+                if not killed and joined() > before:    # a manager with jobs to give knows the learner
+                    nodes = sorted(processes_on_domain(module_domain).items())
+                    killed = [(pid, command) for pid, command in nodes if "vsr-learner" in command][:1] + \
+                        [(pid, command) for pid, command in nodes if "vsr-worker" in command][:1]
+                    for pid, _ in killed:
+                        os.kill(pid, signal.SIGKILL)
+            try:
+                code = resumed.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                code = "none: still running 60 s after the deadline"
+            assert code == 0, f"the resumed campaign's exit: {code}\n" + output(resumed) + \
+                (folder / "nodes.log").read_text()
+            for _ in range(20):                         # the last status, if it is still on its way
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            for process in started:
+                if process.poll() is None:
+                    os.killpg(process.pid, signal.SIGKILL)
+                    process.wait()
+    return KilledAndResumed(folder=folder, heard_first=heard_first, heard=heard, left=left, going=going,
+                            evolved=evolved, kept=kept, killed=[command for _, command in killed], said=output(resumed))
+
+
+def finished_runs(folder: Path, said: str) -> int:
+    """How many runs the resumed session found finished, by its first line."""
+    found = re.search(rf"campaign {re.escape(str(folder))}: 7 runs, (\d+) finished, \d+ to run", said)
+    assert found, said
+    return int(found[1])
+
+
+@pytest.mark.slow
+def test_the_resumed_smoke_campaign_gives_vsr_evolves_files(references, killed_and_resumed):
+    """Every run of all three stages ends with vsr-evolve's files, though the campaign was
+    killed in a later stage and its learner and a worker while it went on."""
+    same_as_evolve(killed_and_resumed.folder, references)
+
+
+@pytest.mark.slow
+def test_a_sigkilled_campaign_takes_its_nodes_with_it(killed_and_resumed):
+    """Its nodes run in sessions of their own, yet none outlives it."""
+    assert killed_and_resumed.left == {}
+
+
+@pytest.mark.slow
+def test_the_campaign_runs_two_runs_at_once(killed_and_resumed):
+    """in_flight: 2 of the smoke campaign, as its first session said on /vsr/campaign."""
+    assert max((msg.runs_in_flight for msg in killed_and_resumed.heard_first), default=0) == 2
+
+
+@pytest.mark.slow
+def test_the_resume_finds_the_runs_finished_before_the_kill(killed_and_resumed):
+    """Killed after the evolution stage: its two runs at least are finished, not all seven."""
+    assert 2 <= finished_runs(killed_and_resumed.folder, killed_and_resumed.said) < 7
+
+
+@pytest.mark.slow
+def test_the_resume_leaves_the_finished_runs_files_as_they_are(killed_and_resumed):
+    """The evolution stage's result.json files are not written again."""
+    assert [path.stat().st_mtime_ns for path in killed_and_resumed.evolved] == killed_and_resumed.kept
+
+
+@pytest.mark.slow
+def test_the_runs_in_flight_at_the_kill_go_on_from_their_bags(killed_and_resumed):
+    """Each went on from its bag, in a second file of it (or, killed before its run was in
+    its bag, started afresh)."""
+    folder, said = killed_and_resumed.folder, killed_and_resumed.said
+    assert killed_and_resumed.going
+    for run in killed_and_resumed.going:
+        assert (folder / run / "bag" / "bag_1.mcap").exists() or f"{folder / run / 'bag'} held no run" in said, said
+
+
+@pytest.mark.slow
+def test_the_campaign_starts_a_killed_learner_again(killed_and_resumed):
+    """SIGKILLed while the resumed session learns: its pool starts another (1 of 5 restarts)."""
+    assert any("vsr-learner" in command for command in killed_and_resumed.killed), "no learner was killed"
+    assert "learner 0 ended (exit -9); starting another (1 of 5)" in killed_and_resumed.said, killed_and_resumed.said
+
+
+@pytest.mark.slow
+def test_the_campaign_starts_a_killed_worker_again(killed_and_resumed):
+    """SIGKILLed while the resumed session learns: its pool starts another (1 of 5 restarts)."""
+    assert any("vsr-worker" in command for command in killed_and_resumed.killed), "no worker was killed"
+    assert re.search(r"worker \d ended \(exit -9\); starting another \(1 of 5\)", killed_and_resumed.said), \
+        killed_and_resumed.said
+
+
+@pytest.mark.slow
+def test_the_managers_take_the_started_again_learner_for_new(killed_and_resumed):
+    """A manager that knew the killed learner sees that the one of its name is new, and
+    gives the jobs the old one had to others."""
+    folder = killed_and_resumed.folder
+    managers = "".join((folder / run.folder / "nodes.log").read_text() for run in SMOKE.runs()
                        if (folder / run.folder / "nodes.log").exists())
     assert re.search(r"learner \S+ started again; \d+ of its jobs go to others", managers), managers
-    assert 2 <= done < 7 and [path.stat().st_mtime_ns for path in evolved] == kept
-    assert going                                    # each went on from its bag, in a second file of it (or,
-    for run in going:                               # killed before its run was in its bag, started afresh)
-        assert (folder / run / "bag" / "bag_1.mcap").exists() or f"{folder / run / 'bag'} held no run" in said, said
-    same_as_evolve(folder, references)
-    assert yaml.safe_load((folder / FILE).read_text()) == SMOKE.as_dict()
 
-    analysis = folder / "analysis"
-    rows = (analysis / "runs.csv").read_text().splitlines()
+
+@pytest.mark.slow
+def test_the_resume_keeps_the_campaign_file(killed_and_resumed):
+    """--resume goes on with the campaign's own settings, and writes them as they were."""
+    assert yaml.safe_load((killed_and_resumed.folder / FILE).read_text()) == SMOKE.as_dict()
+
+
+@pytest.mark.slow
+def test_the_analysis_has_a_row_per_evolution_run(killed_and_resumed):
+    """The campaign analyses its runs when they are done: runs.csv, a header and two runs."""
+    rows = (killed_and_resumed.folder / "analysis" / "runs.csv").read_text().splitlines()
     assert len(rows) == 3 and "evolution/steps/best-one/seed1" in rows[1]
-    potential = (analysis / "potential.csv").read_text().splitlines()
+
+
+@pytest.mark.slow
+def test_the_potential_analysis_has_a_row_per_robot(killed_and_resumed):
+    """Each evolution run's best body re-learned on each of the 3 tasks: 6 rows, own task last."""
+    potential = (killed_and_resumed.folder / "analysis" / "potential.csv").read_text().splitlines()
     assert len(potential) == 7 and potential[1].startswith("steps,carry,best-one,1,")
-    for row in potential[1:]:                       # each robot's source: its strategy's evolution run
+
+
+@pytest.mark.slow
+def test_each_robots_evolved_q_star_is_its_sources(killed_and_resumed):
+    """A robot's source is its strategy's evolution run: its row gives that run's q*."""
+    folder = killed_and_resumed.folder
+    rows = (folder / "analysis" / "potential.csv").read_text().splitlines()[1:]
+    assert rows
+    for row in rows:
         strategy, evolved_q_star = row.split(",")[2], float(row.split(",")[-1])
         assert evolved_q_star == json.loads((folder / f"evolution/steps/{strategy}/seed1/result.json").read_text())[
             "q_star"], row
-    curves = (analysis / "bo_effectiveness.csv").read_text().splitlines()
+
+
+@pytest.mark.slow
+def test_the_bo_effectiveness_analysis_has_the_curves_of_no_bo_il_and_sl(killed_and_resumed):
+    """A median curve of 4 iterations for each of No-BO, IL and SL."""
+    curves = (killed_and_resumed.folder / "analysis" / "bo_effectiveness.csv").read_text().splitlines()
     assert len(curves) == 1 + 3 * 4 and {row.split(",")[1] for row in curves[1:]} == {"No-BO", "IL", "SL"}
-    for png in ("qstar_steps.png", "potential.png", "bo_effectiveness_steps.png"):
-        assert (analysis / png).read_bytes()[:4] == b"\x89PNG"
-    summary = (analysis / "summary.md").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("png", ["qstar_steps.png", "potential.png", "bo_effectiveness_steps.png"])
+def test_the_analysis_draws_each_stage(killed_and_resumed, png):
+    """A figure of each of the three stages."""
+    assert (killed_and_resumed.folder / "analysis" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+def test_the_summary_has_the_later_stages(killed_and_resumed):
+    """summary.md has a section for each later stage besides the evolution's."""
+    summary = (killed_and_resumed.folder / "analysis" / "summary.md").read_text()
     assert "## Potential and transfer" in summary and "## BO effectiveness" in summary
-    assert "runs 7/7 (0 in flight), jobs 20/20, episodes 66" in said
+
+
+@pytest.mark.slow
+def test_the_resumed_campaign_prints_its_end(killed_and_resumed):
+    """Its last progress line counts every run and job of both sessions, and their episodes."""
+    assert "runs 7/7 (0 in flight), jobs 20/20, episodes 66" in killed_and_resumed.said, killed_and_resumed.said
+
+
+@pytest.mark.slow
+def test_the_campaigns_progress_is_signed(killed_and_resumed):
+    """Every status on /vsr/campaign, of both sessions, carries the deployment key's signature."""
+    heard = killed_and_resumed.heard
     assert heard and all(key().verify(msg) for msg in heard)
-    last = heard[-1]
+
+
+@pytest.mark.slow
+def test_the_last_progress_on_campaign_is_the_end(killed_and_resumed):
+    """The last status on /vsr/campaign: all done, nothing in flight, no time left."""
+    assert killed_and_resumed.heard, "nothing heard on /vsr/campaign"
+    last = killed_and_resumed.heard[-1]
     assert (last.runs_done, last.runs_in_flight, last.runs_total, last.jobs_done, last.jobs_total, last.episodes) == \
         (7, 0, 7, 20, 20, 66)
-    assert last.campaign == str(folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
+    assert last.campaign == str(killed_and_resumed.folder.resolve()) and last.episodes_per_s > 0 and last.eta == 0.0
 
-    first = runs[0]
-    out = run_folder.RunFolder(folder / first.folder)
-    assert all((folder / run.folder / run_folder.FINISHED).exists() for run in runs)
+
+@pytest.mark.slow
+def test_every_run_is_marked_finished(killed_and_resumed):
+    """Each run folder has its finished marker, so a later --resume need not read its bag."""
+    folder = killed_and_resumed.folder
+    assert all((folder / run.folder / run_folder.FINISHED).exists() for run in SMOKE.runs())
+
+
+@pytest.mark.slow
+def test_a_finished_runs_bag_is_read_again_only_once_its_files_change(killed_and_resumed, monkeypatch):
+    """Marked, its episodes come from the mark; a bag file's mtime changed, from the bag,
+    and then it is marked again, as its files are now."""
+    first = SMOKE.runs()[0]
+    out = run_folder.RunFolder(killed_and_resumed.folder / first.folder)
     with monkeypatch.context() as patched:
         patched.setattr(run_folder, "read_run", lambda *_, **__: pytest.fail("a marked bag was read"))
         assert out.finished(first.config) == out.episodes()

@@ -9,14 +9,17 @@ import re
 import signal
 import subprocess
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 import rclpy
 from action_msgs.srv import CancelGoal
 from rclpy.action import ActionServer
-from ros_helpers import CONFIG, FILES, executable, key, output, processes_on_domain, signed, start, stop
+from ros_helpers import CONFIG, FILES, executable, key, output, processes_on_domain, signed, spinning, start, stop
 
+from vsr_evolution.core.run import RunConfig
 from vsr_evolution.deploy.flight import manager_arguments
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob
@@ -31,8 +34,14 @@ from vsr_msgs_py.signing import Key, new_key
 from vsr_msgs_py.trust import Trust
 from vsr_sim.tasks import make_task
 
+# The run of test_no_node_outlives_a_killed_launcher (with --gens 20).
 ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "3", "--evals", "4",
         "--n0", "2", "--seed", "8"]
+# The attacked run, smaller than ARGS (of vsr-evolve too): attacked as generation 1 starts, with a
+# generation to learn after the kills.
+ATTACKED = RunConfig(task="steps", strategy="best-many", pop=3, gens=3, evals=3, n0=2, seed=8)
+ATTACKED_ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "3", "--gens", "3", "--evals", "3",
+                 "--n0", "2", "--seed", "8"]
 BAD_NAMES = ("bad name!", "", "123abc", "/" + "x" * 250)
 
 
@@ -63,90 +72,153 @@ def attacks(run_id: str, keyed: bool) -> list:
     nodes, and the system trusts what they say that fits the run)."""
     rng = np.random.default_rng(0)
     body = body_to_msg(np.array([[3] * 5] * 5))
+    last, evals = ATTACKED.gens - 1, ATTACKED.evals
     fake = [(topics.RESULTS, LearningResult, LearningResult(
-        run=run_id, generation=2, robot=i, samples=samples_to_msgs(rng.random((4, 301)), [100.0] * 4)))
-        for i in range(3)]
+        run=run_id, generation=last, robot=i, samples=samples_to_msgs(rng.random((evals, 301)), [100.0] * evals)))
+        for i in range(ATTACKED.pop)]
     short = (topics.RESULTS, LearningResult, LearningResult(
-        run=run_id, generation=1, robot=0, samples=samples_to_msgs(rng.random((4, 300)), [1.0] * 4)))
+        run=run_id, generation=1, robot=0, samples=samples_to_msgs(rng.random((evals, 300)), [1.0] * evals)))
     return fake * (not keyed) + [short] + [
-        (topics.RUN, Run, Run(run=run_id, task="steps", strategy="best-many", pop=4, gens=1, evals=4, n0=2, seed=8)),
-        (topics.GENERATION, Generation, Generation(run=run_id, generation=4294967295, bodies=[body] * 4,
-                                                   parents=[0] * 4)),
-        (topics.STATUS, RunStatus, RunStatus(run=run_id, generation=1, generations=3, eta=math.inf,
+        (topics.RUN, Run, Run(run=run_id, task="steps", strategy="best-many", pop=ATTACKED.pop, gens=1, evals=evals,
+                              n0=ATTACKED.n0, seed=ATTACKED.seed)),
+        (topics.GENERATION, Generation, Generation(run=run_id, generation=4294967295, bodies=[body] * ATTACKED.pop,
+                                                   parents=[0] * ATTACKED.pop)),
+        (topics.STATUS, RunStatus, RunStatus(run=run_id, generation=1, generations=ATTACKED.gens, eta=math.inf,
                                              elapsed=math.inf))] + [
         (topic, Heartbeat, Heartbeat(server=name)) for topic in (topics.LEARNERS, topics.WORKERS)
         for name in BAD_NAMES]
 
 
+@dataclass
+class Attacked:
+    """What the attacked run left and said (see `attacked`)."""
+    out: Path               # its folder
+    killed: list            # command lines of the nodes SIGKILLed while its teacher requests were in flight
+    said: str               # what vsr-launch printed
+    log: str                # its nodes' log
+
+
+@pytest.fixture(scope="module")
+def attacked(tmp_path_factory, module_domain) -> Attacked:
+    """The run of ATTACKED on vsr-launch (1 learner, 2 workers), run once for the tests
+    below. As generation 1 starts (its teacher requests go out), an attacker calls and
+    publishes everything of `calls` and `attacks` unkeyed, with another run's key, and
+    with ours; then the archive and the recorder are SIGKILLed. The fixture fails (its
+    tests error) if the run does not get there in 300 s or does not end with 0."""
+    folder = tmp_path_factory.mktemp("attacked")
+    out = folder / "run"
+    with spinning(module_domain) as (context, executor):
+        launcher = start([executable("vsr-launch"), *ATTACKED_ARGS, "--out", str(out), "--learners", "1",
+                          "--workers", "2"])
+        node = rclpy.create_node("attacker", context=context)
+        executor.add_node(node)
+        runs, status = [], []
+        node.create_subscription(Run, topics.RUN, runs.append, topics.RUN_QOS)
+        node.create_subscription(RunStatus, topics.STATUS, status.append, topics.STATUS_QOS)
+        publishers = {}
+        try:
+            deadline = time.monotonic() + 300
+            while not status or status[-1].jobs_done < ATTACKED.pop:    # generation 1 starts: teachers are asked for
+                executor.spin_once(timeout_sec=0.05)
+                assert time.monotonic() < deadline and launcher.poll() is None, output(launcher)
+            other = Key.load(new_key(folder / "another-run-key"))
+            clients = calls(node, runs[0].run)
+            for topic, kind, _ in attacks(runs[0].run, keyed=False):
+                qos = topics.HEARTBEAT_QOS if kind is Heartbeat else topics.latched(10)
+                publishers[topic, kind] = publishers.get((topic, kind)) or node.create_publisher(kind, topic, qos)
+            while not (all(p.get_subscription_count() for p in publishers.values())
+                       and all(c.service_is_ready() for c, _ in clients)):   # else the first ones are lost
+                executor.spin_once(timeout_sec=0.05)
+                assert time.monotonic() < deadline, "the attacker's endpoints did not match the system's"
+            for sign in (lambda m: m, other.sign, None):             # unkeyed, another key, ours
+                for client, request in clients:
+                    if hasattr(request, "signature"):
+                        request = (sign or signed)(request)
+                    elif hasattr(request, "goal"):
+                        request.goal.job = (sign or signed)(request.goal.job)
+                    client.call_async(request)
+                for topic, kind, msg in attacks(runs[0].run, keyed=sign is None):
+                    publishers[topic, kind].publish((sign or signed)(msg))
+                    executor.spin_once(timeout_sec=0.01)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            for publisher in publishers.values():               # gone before the new archive and recorder come
+                node.destroy_publisher(publisher)
+            killed = {pid: command for pid, command in processes_on_domain(module_domain).items()
+                      if "vsr-archive" in command or "vsr-recorder" in command}
+            for pid in killed:
+                os.kill(pid, signal.SIGKILL)
+            assert launcher.wait(timeout=600) == 0, output(launcher) + (out / "nodes.log").read_text()
+        finally:
+            if launcher.poll() is None:
+                os.killpg(launcher.pid, signal.SIGKILL)
+                launcher.wait()
+    return Attacked(out=out, killed=list(killed.values()), said=output(launcher), log=(out / "nodes.log").read_text())
+
+
 @pytest.mark.slow
-def test_attacks_and_killed_archive_and_recorder_change_nothing(evolved, tmp_path, ros_context, executor,
-                                                                ros_domain):
-    evolve = evolved(ARGS)
-    out = tmp_path / "run"
-    launcher = start([executable("vsr-launch"), *ARGS, "--out", str(out), "--learners", "1", "--workers", "2"])
-    node = rclpy.create_node("attacker", context=ros_context)
-    executor.add_node(node)
-    runs, status = [], []
-    node.create_subscription(Run, topics.RUN, runs.append, topics.RUN_QOS)
-    node.create_subscription(RunStatus, topics.STATUS, status.append, topics.STATUS_QOS)
-    publishers = {}
-    try:
-        deadline = time.monotonic() + 300
-        while not status or status[-1].jobs_done < 4:          # generation 1 starts: teachers are asked for
-            executor.spin_once(timeout_sec=0.05)
-            assert time.monotonic() < deadline and launcher.poll() is None, output(launcher)
-        other = Key.load(new_key(tmp_path / "another-run-key"))
-        clients = calls(node, runs[0].run)
-        for topic, kind, _ in attacks(runs[0].run, keyed=False):
-            qos = topics.HEARTBEAT_QOS if kind is Heartbeat else topics.latched(10)
-            publishers[topic, kind] = publishers.get((topic, kind)) or node.create_publisher(kind, topic, qos)
-        while not (all(p.get_subscription_count() for p in publishers.values())
-                   and all(c.service_is_ready() for c, _ in clients)):   # else the first ones are lost
-            executor.spin_once(timeout_sec=0.05)
-            assert time.monotonic() < deadline, "the attacker's endpoints did not match the system's"
-        for sign in (lambda m: m, other.sign, None):             # unkeyed, another key, ours
-            for client, request in clients:
-                if hasattr(request, "signature"):
-                    request = (sign or signed)(request)
-                elif hasattr(request, "goal"):
-                    request.goal.job = (sign or signed)(request.goal.job)
-                client.call_async(request)
-            for topic, kind, msg in attacks(runs[0].run, keyed=sign is None):
-                publishers[topic, kind].publish((sign or signed)(msg))
-                executor.spin_once(timeout_sec=0.01)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-        for publisher in publishers.values():               # gone before the new archive and recorder come
-            node.destroy_publisher(publisher)
-        killed = [pid for pid, command in processes_on_domain(ros_domain).items()
-                  if "vsr-archive" in command or "vsr-recorder" in command]
-        for pid in killed:
-            os.kill(pid, signal.SIGKILL)
-        assert launcher.wait(timeout=600) == 0, output(launcher) + (out / "nodes.log").read_text()
-    finally:
-        if launcher.poll() is None:
-            os.killpg(launcher.pid, signal.SIGKILL)
-    assert len(killed) == 2
-    assert [(out / f).read_bytes() for f in FILES] == [(evolve / f).read_bytes() for f in FILES]
-    said, log = output(launcher), (out / "nodes.log").read_text()
-    assert "the archive ended" in said and f"the recorder of {out} ended" in said
-    assert "jobs 0/0" in said and "elapsed ?, ETA ?" in said          # the keyed sender's infinite status
-    assert "Traceback" not in log, log
-    for problem in ("dropped a message on /vsr/heartbeats/learners: not signed",
-                    "dropped a message on /vsr/results: not signed",
-                    "is not a fully qualified ROS name", "server name of 251 characters",
-                    "a run's settings do not change", "dropped generation 4294967295",
-                    "parameter vectors of length 300", "refused to cancel a job",
-                    "n_0 = 0: a social learner takes at least one sample", "dropped a teacher request: not signed",
-                    "dropped an episode request: not signed", "rejected episode request: parameters hold NaN",
-                    "dropped a learning job: not signed"):
-        assert problem in log, problem
-    replayed = subprocess.run([executable("vsr-replay"), "robot", str(out / "bag"), "--best"],
+def test_the_attacked_run_gives_vsr_evolves_files(evolved, attacked):
+    """Attacks, a killed archive and a killed recorder change nothing of what the run learns."""
+    evolve = evolved(ATTACKED_ARGS)
+    assert [(attacked.out / f).read_bytes() for f in FILES] == [(evolve / f).read_bytes() for f in FILES]
+
+
+@pytest.mark.slow
+def test_a_sigkilled_archive_is_started_again(attacked):
+    """Killed while teacher requests are in flight: vsr-launch says so and starts another."""
+    assert any("vsr-archive" in command for command in attacked.killed), "no archive was killed"
+    assert "the archive ended" in attacked.said, attacked.said
+
+
+@pytest.mark.slow
+def test_a_sigkilled_recorder_is_started_again(attacked):
+    """Killed mid-run: vsr-launch says so and starts another, which appends to the bag."""
+    assert any("vsr-recorder" in command for command in attacked.killed), "no recorder was killed"
+    assert f"the recorder of {attacked.out} ended" in attacked.said, attacked.said
+
+
+@pytest.mark.slow
+def test_a_keyed_senders_status_is_printed_as_it_comes(attacked):
+    """The keyed sender's status of no jobs and infinite times: one of the run's own nodes
+    could say it, and vsr-launch prints it without failing."""
+    assert "jobs 0/0" in attacked.said and "elapsed ?, ETA ?" in attacked.said, attacked.said
+
+
+@pytest.mark.slow
+def test_no_node_of_the_attacked_run_raised(attacked):
+    """Every attack is answered by a log line, none by an exception."""
+    assert "Traceback" not in attacked.log, attacked.log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("problem", [
+    "dropped a message on /vsr/heartbeats/learners: not signed",
+    "dropped a message on /vsr/results: not signed",
+    "is not a fully qualified ROS name", "server name of 251 characters",
+    "a run's settings do not change", "dropped generation 4294967295",
+    "parameter vectors of length 300", "refused to cancel a job",
+    "n_0 = 0: a social learner takes at least one sample", "dropped a teacher request: not signed",
+    "dropped an episode request: not signed", "rejected episode request: parameters hold NaN",
+    "dropped a learning job: not signed"])
+def test_each_attack_is_refused_and_logged(attacked, problem):
+    """Each bad message or call of `calls` and `attacks` is dropped or rejected, and the node says why."""
+    assert problem in attacked.log, attacked.log
+
+
+@pytest.mark.slow
+def test_the_attacked_runs_bag_replays_its_best_robot(attacked):
+    """The bag stays whole though its recorder was killed: its best robot re-simulates."""
+    replayed = subprocess.run([executable("vsr-replay"), "robot", str(attacked.out / "bag"), "--best"],
                               capture_output=True, text=True, timeout=300)
     assert replayed.returncode == 0, replayed.stderr
-    analyzed = subprocess.run([executable("vsr-analyze"), str(out / "bag"), "--out", str(tmp_path / "analysis")],
-                              capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.slow
+def test_the_attacked_runs_bag_is_analyzed(attacked, tmp_path):
+    """The bag stays whole though its recorder was killed: vsr-analyze reads it."""
+    analyzed = subprocess.run([executable("vsr-analyze"), str(attacked.out / "bag"), "--out",
+                               str(tmp_path / "analysis")], capture_output=True, text=True, timeout=300)
     assert analyzed.returncode == 0, analyzed.stderr
 
 
