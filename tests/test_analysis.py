@@ -1,4 +1,5 @@
-"""vsr_evolution.analysis.evolution.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds, best-many clearly best."""
+"""vsr_evolution.analysis.evolution.analyze on synthetic runs: 2 tasks x 3 strategies x 4 seeds,
+best-many clearly best."""
 import csv
 import warnings
 from itertools import combinations
@@ -9,9 +10,8 @@ import pytest
 from scipy.stats import kruskal, mannwhitneyu
 
 from vsr_evolution.analysis.evolution import RunSummary, analyze, median_iqr
+from vsr_evolution.analysis.stages import METHODS, Learning, Relearned, best_so_far, bo_effectiveness, potential
 from vsr_evolution.core.run import GenerationStats
-from vsr_evolution.analysis.stages import (METHODS, Learning, Relearned, best_so_far, bo_effectiveness,
-                                          potential)
 from vsr_learner.strategies import PAPER_NAMES, STRATEGIES as ALL_STRATEGIES
 from vsr_sim.body import active_rate, compactness
 

@@ -16,11 +16,11 @@ import rclpy
 import yaml
 from ros_helpers import FILES, executable, key, output, processes_on_domain, spinning, start
 
+from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, Campaign, parse, preset
 from vsr_evolution.cli import campaign as campaign_cli
+from vsr_evolution.core.run import RunConfig
 from vsr_evolution.deploy import folder as run_folder
 from vsr_evolution.deploy.campaign import strays
-from vsr_evolution.campaign.plan import FILE, PRESETS, STAGES, Campaign, parse, preset
-from vsr_evolution.core.run import RunConfig
 from vsr_msgs.msg import CampaignStatus
 from vsr_msgs_py import topics
 from vsr_sim.body import to_text

@@ -6,17 +6,27 @@ import textwrap
 import numpy as np
 import pytest
 import rclpy
-from ros_helpers import call, executable, key, output, signed, start, stop
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import call, executable, key, output, signed, start, stop
 
+from vsr_evolution.core.run import RunConfig
+from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Body, Heartbeat, Task
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
 from vsr_msgs_py.cdr import leading_fields
-from vsr_msgs_py.convert import (body_from_msg, body_to_msg, parameters_from_msg, result_fields, run_fields, run_to_msg,
-                                 result_to_msg, samples_from_msgs, task_fields, task_to_msg)
-from vsr_evolution.core.run import RunConfig
-from vsr_learner.job import LearningResult
+from vsr_msgs_py.convert import (
+    body_from_msg,
+    body_to_msg,
+    parameters_from_msg,
+    result_fields,
+    result_to_msg,
+    run_fields,
+    run_to_msg,
+    samples_from_msgs,
+    task_fields,
+    task_to_msg,
+)
 from vsr_sim import body as vbody
 from vsr_sim.episode import run_episode
 from vsr_sim.seeding import stream
@@ -152,6 +162,7 @@ def test_bad_samples_are_named():
 @pytest.mark.parametrize("run_id", ["", "a", "ab", "abc", "abcd", "0123456789abcdef0123456789abcdef"])
 def test_leading_fields_are_read_without_decoding(run_id):
     from rclpy.serialization import serialize_message
+
     from vsr_msgs.msg import GenerationStats, LearningResult, RunStatus, Sample
 
     result = LearningResult(run=run_id, generation=7, robot=199, teachers=[3, 4],

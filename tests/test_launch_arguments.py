@@ -35,11 +35,12 @@ def test_every_argument_has_a_description():
 def test_given_arguments_become_options():
     bodies = "00000/33333/30003/30003/40004 00000/44444/40004/40004/30003"
     command = vsr_launch_command(DEFAULTS | {"task": "carry", "learners": "2", "workers": "4", "bodies": bodies,
-                                             "pop": "2", "gens": "1", "strategy": "individual", "catch_per_episode": "True", "record": "false",
+                                             "pop": "2", "gens": "1", "strategy": "individual",
+                                             "catch_per_episode": "True", "record": "false",
                                              "discovery_server": "own", "out": "2026"})
     options, config, settings = parsed(command)
     assert config == RunConfig(task="carry", strategy="individual", bodies=bodies, pop=2, gens=1,
-                             catch_per_episode=True)
+                               catch_per_episode=True)
     assert str(options.out) == "2026" and options.no_record       # a folder named like a number stays a name
     assert (settings.learners, settings.workers, settings.server()) == (2, 4, ("127.0.0.1:11811", True))
 

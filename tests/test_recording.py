@@ -143,6 +143,7 @@ def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_dom
 @pytest.mark.slow
 def test_play_republishes_with_the_recorded_qos(runs, ros_context, executor):
     import rclpy
+
     from vsr_msgs.msg import Generation, Run
 
     node = rclpy.create_node("listener", context=ros_context)

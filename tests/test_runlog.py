@@ -6,12 +6,12 @@ from rclpy.serialization import serialize_message
 from vsr_evolution.core.genotype import random_body
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import read_run, read_runs
-from vsr_sim.body import to_text
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import Generation, GenerationStats
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter
 from vsr_msgs_py.convert import body_to_msg, extras_to_msg, result_to_msg, run_to_msg
+from vsr_sim.body import to_text
 
 POP, SAMPLES, D, RUN = 3, 4, 6, "run-a"
 CONFIG = RunConfig(task="steps", strategy="best-many", pop=POP, gens=4, evals=SAMPLES, n0=2, seed=7)
