@@ -71,12 +71,21 @@ class Servers:
                         use_global_arguments=False, enable_rosout=False, start_parameter_services=False,
                         parameter_overrides=[Parameter("start_type_description_service", value=False)])
         trust.subscription(Heartbeat, topic, self._heard, topics.HEARTBEAT_QOS, node=listener)
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(listener)
+        self.listener, self.executor = listener, SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(listener)
         # Not a daemon: it ends with the context, and the interpreter's exit waits for it. A
         # daemon thread woken in rclpy's C++ during the exit is killed there, which aborts
         # the process ("terminate called without an active exception", seen as exit -6).
-        threading.Thread(target=self._listen, args=(executor, node.context), name="heartbeats", daemon=False).start()
+        self.thread = threading.Thread(target=self._listen, args=(self.executor, node.context), name="heartbeats",
+                                       daemon=False)
+        self.thread.start()
+
+    def close(self) -> None:
+        """Stop listening: a node that ends while its context goes on (a hosted manager)
+        leaves no listener behind."""
+        self.executor.shutdown()
+        self.thread.join()
+        self.listener.destroy_node()
 
     @staticmethod
     def _listen(executor: SingleThreadedExecutor, context) -> None:

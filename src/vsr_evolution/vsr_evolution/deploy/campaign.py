@@ -106,7 +106,7 @@ def run_campaign(folder: Path, campaign: Campaign, settings: PoolSettings, say: 
         in_flight = min(campaign.in_flight, len(runs))
         runner = Runner(settings, key_file, key, folder, uuid.uuid4().hex[:8], in_flight,
                         bodies_in_flight=max(r.config.pop for r in runs) * in_flight, name="campaign",
-                        label=str(folder.resolve()), say=say, report=report)
+                        label=str(folder.resolve()), say=say, report=report, hosted=True)
         code = runner.run(pending, progress)
         if code:
             return code

@@ -35,14 +35,22 @@ def parameter(name: str, value) -> list[str]:
     return ["-p", f"{name}:={text}"]
 
 
+def manager_parameters(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None,
+                       verify: float = 0.1) -> dict:
+    """The manager's ROS parameters: every setting (or the bag it resumes), its folder and run id."""
+    values = {"verify": float(verify)}
+    for field in dataclasses.fields(RunConfig) if resume is None else ():
+        values[field.name] = getattr(config, field.name)
+    values |= {"resume": str(resume)} if resume else {}
+    return values | {"out": str(out), "run_id": run_id}
+
+
 def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None,
                       verify: float = 0.1) -> list[str]:
-    """The manager's command line: every setting as a ROS parameter (or the bag it resumes)."""
-    args = [executable("vsr-manager"), "--ros-args"] + parameter("verify", float(verify))
-    for field in dataclasses.fields(RunConfig) if resume is None else ():
-        args += parameter(field.name, getattr(config, field.name))
-    args += parameter("resume", resume) if resume else []
-    return args + parameter("out", out) + parameter("run_id", run_id)
+    """The manager's command line: its parameters as ROS arguments."""
+    return [executable("vsr-manager"), "--ros-args"] + [
+        word for name, value in manager_parameters(config, out, run_id, resume, verify).items()
+        for word in parameter(name, value)]
 
 
 def resume_point(folder: RunFolder, config: RunConfig, say: Callable[[str], None]) -> RunLog | None:

@@ -1,10 +1,12 @@
 """The runner: planned runs scheduled on one node pool, up to `in_flight` at once, in the
 one rclpy context of the process that starts them. A vsr-launch is a runner of one run,
-a vsr-campaign one of many. It hears every run's status, starts again what dies, reports
+whose manager and recorder are processes; a vsr-campaign one of many, hosted in its own
+process. It hears every run's status, starts again what dies, reports
 progress through one callback, and stops every process it started when it ends."""
 import os
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -15,6 +17,7 @@ from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
 from vsr_evolution.deploy.flight import Failed, Flight, resume_point
 from vsr_evolution.deploy.folder import RunFolder
+from vsr_evolution.deploy.hosted import Host, HostedFlight
 from vsr_evolution.deploy.pool import (
     DISCOVERY_PORT,
     Children,
@@ -57,7 +60,7 @@ class Progress:
     episodes_finished: int = 0
     runs_done: int = 0
     session_episodes: int = 0            # episodes learned this session by runs finished in it
-    flights: dict = field(default_factory=dict)      # run id -> Flight
+    flights: dict = field(default_factory=dict)      # run id -> Flight or HostedFlight
     done: set = field(default_factory=set)           # the folders of the finished runs
 
     def count(self, run: Scheduled, episodes: int) -> None:
@@ -84,16 +87,17 @@ class Progress:
 class Runner:
     """Runs scheduled runs on a pool of its own, as the node `name`_`tag`; `report(status,
     heard)` is called every STATUS_PERIOD with the status (named `label`) of all the runs
-    (heard None), and with each run status heard."""
+    (heard None), and with each run status heard. With `hosted`, each run's manager and
+    recorder are nodes of this process (HostedFlight), else processes (Flight)."""
 
     def __init__(self, settings: PoolSettings, key_file: Path, key: Key, log_folder: Path, tag: str,
                  in_flight: int, bodies_in_flight: int, name: str, label: str, say: Callable[[str], None],
                  report: Callable[[CampaignStatus, RunStatus | None], None], record: bool = True,
-                 publish: bool = True):
+                 publish: bool = True, hosted: bool = False):
         self.settings, self.key_file, self.key, self.tag = settings, key_file, key, tag
         self.log_folder, self.in_flight, self.bodies_in_flight = log_folder, in_flight, bodies_in_flight
         self.name, self.label, self.say, self.report = name, label, say, report
-        self.record, self.publish = record, publish
+        self.record, self.publish, self.hosted = record, publish, hosted
         self.scheduled: dict[str, Scheduled] = {}        # run id -> the run in flight
 
     def run(self, pending: list[Scheduled], progress: Progress) -> int:
@@ -124,6 +128,8 @@ class Runner:
         node = rclpy.create_node(f"{self.name}_{self.tag}")
         trust = Trust(node, self.key)
         flights = progress.flights
+        host = Host(node.context, self.key) if self.hosted else None
+        start = partial(HostedFlight.start, host) if host else partial(Flight.start, children)
 
         def heard(status: RunStatus) -> None:
             flight = flights.get(status.run)
@@ -143,7 +149,7 @@ class Runner:
                     if run is None:
                         break
                     pending.remove(run)
-                    flight = self._launch(run, children, log_of)
+                    flight = self._launch(run, start, log_of)
                     flights[flight.run_id] = flight
                 if pending and not flights:
                     raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
@@ -166,13 +172,16 @@ class Runner:
             code = 130
         finally:
             stop([p for f in flights.values() for p in f.processes()] + own_server + list(pool.processes.values()))
+            if host:
+                host.close()
             node.destroy_node()
             rclpy.try_shutdown()
             for log in logs.values():
                 log.close()
         return code
 
-    def _launch(self, run: Scheduled, children: Children, log_of) -> Flight:
+    def _launch(self, run: Scheduled, start: Callable[..., Flight | HostedFlight], log_of) -> Flight | HostedFlight:
+        """Start a run's flight with `start` (Flight.start or HostedFlight.start, bound to what it starts on)."""
         if run.resolve:
             try:
                 run.config = run.resolve()
@@ -181,12 +190,12 @@ class Runner:
                     from None
         resumed = run.resumed or resume_point(run.folder, run.config, self.say)
         run.folder.path.mkdir(parents=True, exist_ok=True)
-        flight = Flight.start(children, run.config, run.folder, self.settings.verify, log_of(run.folder.path),
-                              resumed, run.run_id, record=self.record)
+        flight = start(run.config, run.folder, self.settings.verify, log_of(run.folder.path), resumed, run.run_id,
+                       record=self.record)
         self.scheduled[flight.run_id] = run
         return flight
 
-    def _finish(self, flight: Flight, progress: Progress) -> None:
+    def _finish(self, flight: Flight | HostedFlight, progress: Progress) -> None:
         """Count a run that finished this session, and what it learned in it."""
         if self.record:
             flight.folder.mark(flight.config)

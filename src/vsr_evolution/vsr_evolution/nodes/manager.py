@@ -30,11 +30,13 @@ import threading
 import time
 import uuid
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from vsr_evolution.core.dispatch import MAX_TRIES, Change, Dispatcher, agrees
 from vsr_evolution.core.records import write_generations, write_result
@@ -57,6 +59,7 @@ from vsr_msgs_py.convert import (
     task_to_msg,
 )
 from vsr_msgs_py.heartbeats import Servers
+from vsr_msgs_py.logfile import FileLogger
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.tasks import make_task
@@ -75,8 +78,18 @@ def resume_log(bag: str, given: dict) -> RunLog:
 
 
 class Manager(Node):
-    def __init__(self, options):
-        super().__init__("manager", automatically_declare_parameters_from_overrides=True)
+    """The manager of one run. As a process (vsr-manager) it takes its settings from the
+    command line and shuts its context down when the run ends; hosted in a process of
+    many runs (vsr-campaign) it is given its name, settings (`parameters`), the file its
+    log lines go to too, and `on_end`, called with the exit code when the run ends."""
+
+    def __init__(self, options, name: str = "manager", parameters: tuple[Parameter, ...] = (), log_file=None,
+                 on_end: Callable[[int], None] | None = None):
+        self.file_logger = None
+        super().__init__(name, parameter_overrides=list(parameters),
+                         automatically_declare_parameters_from_overrides=True)
+        self.file_logger = FileLogger(super().get_logger(), log_file) if log_file else None
+        self.on_end = on_end or (lambda code: self.context.try_shutdown())
         given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
         values = settings({name: value for name, value in given.items() if name not in ROS_OWN})
         self.log = resume_log(values["resume"], given) if values["resume"] else None
@@ -137,7 +150,16 @@ class Manager(Node):
             self.exit_code = 1
         for publisher in (self.result_pub, self.stats_pub, self.status_pub):   # the recorder waits for all three
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-        self.context.try_shutdown()
+        self.on_end(self.exit_code)
+
+    def get_logger(self):
+        return self.file_logger or super().get_logger()
+
+    def destroy_node(self) -> None:
+        self.heard.close()
+        if self.workers:
+            self.workers.heard.close()
+        super().destroy_node()
 
     def evaluate(self, jobs):
         generation = jobs[0].generation

@@ -17,6 +17,7 @@ bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`, `vsr-replay`
 import argparse
 import time
 from pathlib import Path
+from typing import Callable
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -29,6 +30,7 @@ from vsr_msgs_py.bag import BagWriter, qos_dict
 from vsr_msgs_py.cdr import leading_fields
 from vsr_msgs_py.convert import body_from_msg, result_fields
 from vsr_msgs_py.interfaces import message_type
+from vsr_msgs_py.logfile import FileLogger
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
@@ -44,8 +46,15 @@ FOLLOWED = {topics.RUN: 0, topics.RUN_EXTRAS: 0, topics.RESULTS: 2, topics.STATU
 
 
 class Recorder(Node):
-    def __init__(self, options):
+    """The recorder of the traffic, or of one run. As a process (vsr-recorder) it shuts its
+    context down once its run is recorded to its end; hosted in a process of many runs
+    (vsr-campaign) its log lines go to `log_file` too and `on_end` is called instead."""
+
+    def __init__(self, options, log_file=None, on_end: Callable[[], None] | None = None):
+        self.file_logger = None
         super().__init__(options.name)
+        self.file_logger = FileLogger(super().get_logger(), log_file) if log_file else None
+        self.on_end = on_end or self.context.try_shutdown
         self.only = options.run
         self.trust = Trust(self, options.key)
         self.kinds: dict[str, type] = {}            # topic -> its message class
@@ -59,6 +68,7 @@ class Recorder(Node):
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
         self.finished = False                       # its status of all jobs done recorded
+        self.ended = False                          # the run is recorded to its end: nothing more goes in
         self.dirty = False
         self.added: set[str] = set()                # topics added to the bag
         for name, (type_name, qos) in topics.RECORDED.items():
@@ -72,6 +82,8 @@ class Recorder(Node):
                                + (f" (run {options.run})" if options.run else ""))
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
+        if self.ended:
+            return
         try:
             fields = None if not self.only or topic in SHARED else leading_fields(data, FOLLOWED.get(topic, 0))
             if fields and fields[0] != self.only:
@@ -145,8 +157,9 @@ class Recorder(Node):
         last = self.config.gens - 1 if self.config else None
         if self.finished and self.has_extras and last in self.figures \
                 and len(self.robots.get(last, ())) == self.config.pop:
+            self.ended = True
             self.get_logger().info(f"run {self.only} is recorded to its end")
-            self.context.try_shutdown()
+            self.on_end()
 
     def nothing_yet(self) -> None:
         self.destroy_timer(self.silence)
@@ -160,12 +173,17 @@ class Recorder(Node):
             self.bag.flush()
             self.dirty = False
 
+    def get_logger(self):
+        return self.file_logger or super().get_logger()
+
     def destroy_node(self) -> None:
         self.bag.close()
         size = sum(f.stat().st_size for f in self.bag.directory.iterdir())
-        # printed: the context (and with it /rosout) may be shut down by now
-        print(f"[{self.get_name()}]: closed the bag: {self.bag.message_count} messages, {size / 1e6:.1f} MB, "
-              f"{time.process_time():.2f} s of CPU", flush=True)
+        said = f"closed the bag: {self.bag.message_count} messages, {size / 1e6:.1f} MB"
+        if self.file_logger:              # hosted: the process's CPU is not the recorder's
+            self.file_logger.info(said)
+        else:                             # printed: the context (and with it /rosout) may be shut down by now
+            print(f"[{self.get_name()}]: {said}, {time.process_time():.2f} s of CPU", flush=True)
         super().destroy_node()
 
 
