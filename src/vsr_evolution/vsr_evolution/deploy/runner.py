@@ -111,7 +111,7 @@ class Runner:
         def log_of(folder: Path):
             """One handle a log file, appended to (vsr-launch's run and pool share one)."""
             if folder not in logs:
-                logs[folder] = open(folder / "nodes.log", "a")
+                logs[folder] = open(RunFolder(folder).nodes_log, "a")
             return logs[folder]
         pool_log = log_of(self.log_folder)
         own_server = [children.start([executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], pool_log,
