@@ -1,8 +1,8 @@
 """vsr-campaign: the runs of a campaign (a file, or a preset: paper, small, smoke; see
 vsr_evolution.campaign.plan and the README's "Campaigns") on one pool of nodes: one archive,
 L learners and W simulation workers serve every run, and up to `in_flight` runs (each
-its manager and recorder) are in flight at once, so that the pool keeps busy while a
-run waits at its generation barrier. Each run's files (generations.csv, result.json,
+its manager and recorder, nodes of this process) are in flight at once, so that the pool
+keeps busy while a run waits at its generation barrier. Each run's files (generations.csv, result.json,
 run.log, its bag, nodes.log; finished.json once its bag is found whole) go to
 DIR/<stage>/<task>/<strategy>/seed<k>/; its
 generations.csv and result.json are vsr-evolve's with the same options, byte for byte.
