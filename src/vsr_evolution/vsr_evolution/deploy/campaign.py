@@ -74,7 +74,7 @@ def schedule(folder: Path, runs: list[PlannedRun]) -> tuple[list[Scheduled], Pro
                               if planned.sources else None)
         episodes = None               # its bodies are not evolved yet, or it is not finished
         if ready(progress.done):
-            scheduled.config = planned.resolved(best_in(folder)).config
+            scheduled.config, scheduled.resolve = planned.resolved(best_in(folder)).config, None    # resolved once
             episodes = scheduled.folder.finished_episodes(scheduled.config)
         if episodes is None:
             pending.append(scheduled)

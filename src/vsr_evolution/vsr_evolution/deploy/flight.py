@@ -13,6 +13,7 @@ from typing import Callable
 
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
+from vsr_evolution.core.settings import EXTRA
 from vsr_evolution.deploy.folder import RunFolder, recovered, recovered_topics
 from vsr_evolution.deploy.pool import STOP_GRACE, Children, Pool, executable, stop
 from vsr_msgs.msg import RunStatus
@@ -36,7 +37,7 @@ def parameter(name: str, value) -> list[str]:
 
 
 def manager_parameters(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None,
-                       verify: float = 0.1) -> dict:
+                       verify: float = EXTRA["verify"]) -> dict:
     """The manager's ROS parameters: every setting (or the bag it resumes), its folder and run id."""
     values = {"verify": float(verify)}
     for field in dataclasses.fields(RunConfig) if resume is None else ():
@@ -46,7 +47,7 @@ def manager_parameters(config: RunConfig | None, out: Path, run_id: str, resume:
 
 
 def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: Path | None = None,
-                      verify: float = 0.1) -> list[str]:
+                      verify: float = EXTRA["verify"]) -> list[str]:
     """The manager's command line: its parameters as ROS arguments."""
     return [executable("vsr-manager"), "--ros-args"] + [
         word for name, value in manager_parameters(config, out, run_id, resume, verify).items()
