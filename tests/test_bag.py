@@ -426,7 +426,7 @@ def test_clear_errors(tmp_path):
 def test_recover_rebuilds_missing_metadata(tmp_path):
     directory = write_bag(tmp_path / "run")
     (directory / "metadata.yaml").unlink()
-    with pytest.raises(ValueError, match="vsr-bag recover"):
+    with pytest.raises(bag.IncompleteBag, match="vsr-bag recover"):     # its writer was killed early
         bag.check(directory)
     assert bag_cli.main(["recover", str(directory)]) == 0
     assert bag_cli.main(["check", str(directory)]) == 0

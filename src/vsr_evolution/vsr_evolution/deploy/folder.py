@@ -9,7 +9,7 @@ from typing import Callable
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_msgs_py import topics
-from vsr_msgs_py.bag import IncompleteBag, check, recover
+from vsr_msgs_py.bag import EmptyFile, IncompleteBag, check, recover
 
 BAG = "bag"
 NODES_LOG = "nodes.log"
@@ -96,9 +96,13 @@ def recovered(bag: Path, say: Callable[[str], None]) -> RunLog:
 
 
 def recovered_topics(bag: Path) -> set[str]:
-    """The topics a bag holds, recovered first if its writer was killed."""
+    """The topics a bag holds, recovered first if its writer was killed; none if it was
+    killed before its one file had a header."""
     try:
         return set(check(bag).topics)
     except IncompleteBag:
-        recover(bag)
+        try:
+            recover(bag)
+        except EmptyFile:
+            return set()
         return set(check(bag).topics)

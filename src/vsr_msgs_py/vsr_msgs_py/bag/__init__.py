@@ -4,10 +4,10 @@ metadata: what a bag records about its topics and files; writer: BagWriter; read
 messages(); recovery: recover().
 """
 
-from vsr_msgs_py.bag.metadata import message_definition, qos_dict, type_hash
-from vsr_msgs_py.bag.reader import BagInfo, IncompleteBag, check, messages
+from vsr_msgs_py.bag.metadata import EmptyFile, IncompleteBag, message_definition, qos_dict, type_hash
+from vsr_msgs_py.bag.reader import BagInfo, check, messages
 from vsr_msgs_py.bag.recovery import recover
 from vsr_msgs_py.bag.writer import BagWriter
 
-__all__ = ["BagInfo", "BagWriter", "IncompleteBag", "check", "message_definition", "messages", "qos_dict",
+__all__ = ["BagInfo", "BagWriter", "EmptyFile", "IncompleteBag", "check", "message_definition", "messages", "qos_dict",
            "recover", "type_hash"]

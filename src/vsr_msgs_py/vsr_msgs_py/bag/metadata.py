@@ -14,6 +14,14 @@ VERSION = 9  # rosbag2_storage/bag_metadata.hpp: BagMetadata::version
 PROFILE = "ros2"  # the MCAP profile of rosbag2's storage files
 NO_TIME = 2**63 - 1  # nanoseconds::max(): rosbag2's starting_time of a bag/file without messages
 
+
+class IncompleteBag(ValueError):
+    """A bag whose writer did not close it (killed): recover() completes it."""
+
+
+class EmptyFile(ValueError):
+    """A storage file of no bytes at all: its writer died before its header."""
+
 # rosbag2_cpp/.../local_message_definition_source.cpp's regex and primitives: the same schemas.
 _PACKAGE_TYPE = re.compile(r"^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$")
 _MSG_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+", re.ASCII)
@@ -139,9 +147,10 @@ def read_metadata(directory: Path) -> dict:
     if not directory.is_dir():
         raise ValueError(f"{directory}: no such bag directory")
     if not (path := directory / "metadata.yaml").is_file():
-        raise ValueError(f"{directory}: no metadata.yaml, so not a rosbag2 bag" + (
-            f" (it has .mcap files: `vsr-bag recover {directory}` rebuilds it)"
-            if list(directory.glob("*.mcap")) else ""))
+        if list(directory.glob("*.mcap")):        # a writer killed before its first metadata.yaml
+            raise IncompleteBag(f"{directory}: no metadata.yaml, but .mcap files: its writer was killed; "
+                                f"`vsr-bag recover {directory}` rebuilds it")
+        raise ValueError(f"{directory}: no metadata.yaml, so not a rosbag2 bag")
     try:
         info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
         names, storage = list(info["relative_file_paths"]), info["storage_identifier"]

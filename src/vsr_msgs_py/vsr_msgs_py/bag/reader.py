@@ -8,19 +8,20 @@ from pathlib import Path
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from vsr_msgs_py.bag.metadata import NO_TIME, PROFILE, StorageFile, Topic, channel_qos, read_metadata
+from vsr_msgs_py.bag.metadata import (
+    NO_TIME,
+    PROFILE,
+    EmptyFile,
+    IncompleteBag,
+    StorageFile,
+    Topic,
+    channel_qos,
+    read_metadata,
+)
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_START = b"\x02" + (20).to_bytes(8, "little")  # Footer opcode + record length
 MCAP_ERRORS = (McapError, struct.error, ValueError, EOFError)  # what reading a damaged mcap raises
-
-
-class IncompleteBag(ValueError):
-    """A bag whose writer did not close it (killed): recover() completes it."""
-
-
-class EmptyFile(ValueError):
-    """A storage file of no bytes at all: its writer died before its header."""
 
 
 @dataclass
