@@ -4,7 +4,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vsr_evolution.core.dispatch import FULL_RETRY, MAX_TRIES, Change, Dispatcher, agrees
+from vsr_evolution.core.dispatch import FULL_RETRY, MAX_TRIES, OFFER_TIMEOUT, Change, Dispatcher, agrees
 from vsr_learner.job import LearningResult
 from vsr_sim.seeding import stream
 
@@ -77,9 +77,41 @@ def test_a_learner_has_one_offer_at_a_time():
     assert dispatch.offers(matched) == []                  # the first is not answered
     dispatch.answered("a", j0, True)
     assert dispatch.offers(matched) == [("a", j1)]
-    clock.now += FULL_RETRY                                # an offer not answered holds no longer
-    dispatch.heard({"a"}, set())
-    assert dispatch.offers(matched)[0][0] == "a"
+    clock.now += OFFER_TIMEOUT - 0.1
+    assert dispatch.unanswered() == [] and dispatch.offers(matched) == []
+
+
+def test_an_offer_not_answered_in_offer_timeout_is_taken_back_and_goes_out_again():
+    dispatch, clock, (j0, j1, j2) = dispatcher()
+    join(dispatch, "a", "b")
+    assert dispatch.offers(matched) == [("a", j0), ("b", j1)]
+    dispatch.answered("b", j1, True)
+    clock.now += OFFER_TIMEOUT                             # a's answer was lost
+    assert dispatch.unanswered() == [("a", j0)] and dispatch.unanswered() == []
+    assert dispatch.held == {"a": {}, "b": {(0, 1): j1}} and dispatch.todo[0] == j0
+    assert dispatch.offers(matched) == [("a", j0), ("b", j2)]   # a may have it again: it rejects a job it has
+
+
+def test_an_offer_taken_back_and_accepted_after_all_is_the_learners_again():
+    dispatch, clock, (j0, _, _) = dispatcher()
+    join(dispatch, "a", "b")
+    dispatch.offers(lambda name: name == "a")
+    clock.now += OFFER_TIMEOUT
+    dispatch.unanswered()
+    dispatch.answered("a", j0, True)                       # late, before j0 went out again
+    assert dispatch.held["a"] == {(0, 0): j0} and all(job != j0 for job in dispatch.todo)
+
+
+def test_a_result_of_a_job_taken_back_takes_it_out_of_the_jobs_to_hand_out():
+    dispatch, clock, (j0, _, _) = dispatcher()
+    join(dispatch, "a")
+    dispatch.offers(matched)
+    clock.now += OFFER_TIMEOUT
+    dispatch.unanswered()
+    dispatch.answered("b", j0, True)                       # an answer of a learner not known: ignored
+    assert dispatch.wanted("a", j0)
+    dispatch.accept(result(j0))                            # a learned it after all
+    assert all(job != j0 for job in dispatch.todo)
 
 
 def test_a_learner_gets_no_job_before_its_server_is_matched():

@@ -1,7 +1,9 @@
 """The learner node in its own process, with a real worker: a job is learned exactly
 as the core learns it; a bad job is aborted with a message and the node keeps serving;
-a learner busy with long BO steps is still heard."""
+a learner busy with long BO steps is still heard; an episode a worker never answers goes
+to another."""
 import signal
+import threading
 import time
 
 import numpy as np
@@ -9,15 +11,17 @@ import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
+from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import executable, key, output, signed, start, stop
 
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, run_job
 from vsr_msgs.action import Learn
 from vsr_msgs.msg import Heartbeat
+from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import job_to_msg, result_fields
-from vsr_msgs_py.heartbeats import Servers
+from vsr_msgs_py.heartbeats import Servers, send_heartbeats
 from vsr_msgs_py.trust import Trust
 from vsr_sim import body as vbody
 from vsr_sim.tasks import make_task
@@ -131,3 +135,46 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
     finally:
         for process in processes:
             assert stop(process) == 0, output(process)
+
+
+def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor):
+    """A worker that is heard but never answers (a lost reply looks the same) holds an
+    episode for VSR_TEST_EPISODE_TIMEOUT (2 s here) only: then a worker that does answer
+    has it, and the job is learned as the core learns it."""
+    asked, release = threading.Event(), threading.Event()
+    stuck = rclpy.create_node("stuck_worker", context=ros_context)
+    stuck.create_service(EvaluateEpisode, "~/evaluate_episode",
+                         lambda request, response: (asked.set(), release.wait(120), response)[-1],
+                         qos_profile=topics.SERVICE_QOS)
+    send_heartbeats(stuck, Trust(stuck, key()), topics.WORKERS, "/stuck_worker/evaluate_episode", lambda: 1)
+    spinner = SingleThreadedExecutor(context=ros_context)
+    spinner.add_node(stuck)
+    threading.Thread(target=spinner.spin, daemon=True).start()
+    processes = [start([executable("vsr-learner"), "--name", "timeout_learner"],
+                       env={"VSR_TEST_EPISODE_TIMEOUT": "2"})]
+    try:
+        node = rclpy.create_node("timeout_client", context=ros_context)
+        executor.add_node(node)
+        client = ActionClient(node, Learn, "/timeout_learner/learn")
+        assert client.wait_for_server(timeout_sec=60)
+        sent = client.send_goal_async(Learn.Goal(job=signed(job_to_msg(JOB, "timeout-test"))))
+        executor.spin_until_future_complete(sent, timeout_sec=60)
+        assert sent.result() is not None and sent.result().accepted
+        result = sent.result().get_result_async()
+        deadline = time.monotonic() + 60
+        while not asked.is_set() and time.monotonic() < deadline:     # the only worker has the first episode
+            executor.spin_once(timeout_sec=0.1)
+        assert asked.is_set(), output(processes[0])
+        processes.append(start([executable("vsr-worker"), "--name", "timeout_test_worker"]))
+        executor.spin_until_future_complete(result, timeout_sec=120)
+        assert result.done(), output(processes[0])
+        got = result_fields(result.result().result.result)
+        expected = run_job(JOB)
+        assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)
+        assert "worker /stuck_worker/evaluate_episode did not answer an episode in 2 s; it is sent again" in \
+            output(processes[0])
+    finally:
+        release.set()
+        for process in processes:
+            assert stop(process) == 0, output(process)
+        spinner.shutdown()

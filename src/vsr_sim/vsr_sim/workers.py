@@ -1,9 +1,12 @@
 """The client of the simulation workers (worker_node): episodes are sent to the workers
 heard on /vsr/heartbeats/workers, one at a time to each, so faster workers get more; an
-episode held by a worker that falls silent (or starts again) is sent again to another.
+episode held by a worker that falls silent (or starts again), or that it has not answered
+in EPISODE_TIMEOUT (a reply can be lost), is sent again; the first answer counts.
 Requests go signed with the deployment key; an answer not signed counts as none (the
 episode is sent again).
 """
+import os
+import time
 import zlib
 from collections import deque
 
@@ -16,6 +19,8 @@ from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.trust import Trust
 
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
+# Seconds a worker may hold an episode unanswered (one takes 0.1-1 s here); the test sets it short.
+EPISODE_TIMEOUT = float(os.environ.get("VSR_TEST_EPISODE_TIMEOUT", "60"))
 
 
 class Workers:
@@ -28,6 +33,7 @@ class Workers:
         self.clients: dict = {}            # service name -> client
         self.ready: list = []              # the names of those whose service was matched once
         self.holding: dict = {}            # service name -> (request, future) or None
+        self.sent: dict = {}               # service name -> (when, call) of the episode it holds
         self.queue: deque = deque()
         self.turn = zlib.crc32(node.get_name().encode())
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
@@ -48,6 +54,15 @@ class Workers:
             self.ready = [n for n in self.ready if n != name]
             self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
                                            f"its episode goes to another")
+        now = time.monotonic()
+        for name, held in self.holding.items():
+            if held is not None and now - self.sent[name][0] >= EPISODE_TIMEOUT:
+                self.holding[name] = None
+                self.clients[name].remove_pending_request(self.sent[name][1])     # a late answer is dropped
+                if not held[1].done():
+                    self.queue.appendleft(held)
+                self.node.get_logger().warning(f"worker {name} did not answer an episode in {EPISODE_TIMEOUT:g} s; "
+                                               f"it is sent again")
         for name in names - set(self.clients):
             self.clients[name] = self.node.create_client(EvaluateEpisode, name, qos_profile=topics.SERVICE_QOS,
                                                          callback_group=self.group)
@@ -64,6 +79,8 @@ class Workers:
         names = self.ready
         start = self.turn
         for k in range(len(names)):
+            while self.queue and self.queue[0][1].done():     # answered meanwhile by a worker it was sent to
+                self.queue.popleft()
             if not self.queue:
                 return
             name = names[(start + k) % len(names)]
@@ -71,8 +88,9 @@ class Workers:
                 item = self.queue.popleft()
                 self.holding[name] = item
                 self.turn = start + k + 1
-                self.clients[name].call_async(item[0]).add_done_callback(
-                    lambda call, n=name, i=item: self.done(n, i, call))
+                call = self.clients[name].call_async(item[0])
+                self.sent[name] = (time.monotonic(), call)
+                call.add_done_callback(lambda call, n=name, i=item: self.done(n, i, call))
 
     def done(self, name: str, item, call) -> None:
         if self.holding.get(name) is item:

@@ -1,10 +1,12 @@
 """The rules by which the manager hands a generation's learning jobs to learners, without ROS.
 
 A job goes to the least loaded learner, one offer at a time each, and none to a learner
-that rejected one until one of its jobs ends or FULL_RETRY passes. A learner that falls
-silent, starts again or is caught with a wrong q gives its jobs back; a job that comes
-back unlearned goes out again, MAX_TRIES times at most; a result that comes twice, or for
-a past generation, counts once or not at all. The caller serialises the calls (one lock)
+that rejected one until one of its jobs ends or FULL_RETRY passes. An offer not answered
+in OFFER_TIMEOUT is taken back (a reply can be lost; if the learner took the job after
+all, the first result counts). A learner that falls silent, starts again or is caught
+with a wrong q gives its jobs back; a job that comes back unlearned goes out again,
+MAX_TRIES times at most; a result that comes twice, or for a past generation, counts
+once or not at all. The caller serialises the calls (one lock)
 and says what the learners answer; time comes from `clock`, so tests need not sleep.
 """
 import struct
@@ -16,7 +18,8 @@ from vsr_sim.seeding import stream
 
 MAX_TRIES = 5                # times a job may come back without a result before the run fails
 FULL_RETRY = 5.0             # seconds after which a learner is offered jobs again though it rejected one
-                             # and none of its jobs ended since, or its last offer is not answered
+                             # and none of its jobs ended since
+OFFER_TIMEOUT = 10.0         # seconds after which an offer not answered is taken back
 
 
 class Change(NamedTuple):
@@ -42,7 +45,8 @@ class Dispatcher:
         self.results: dict = {}                # (generation, robot) -> LearningResult taken
         self.held: dict = {}                   # learner -> {(generation, robot): job}, in the order they joined
         self.full: dict = {}                   # learners that rejected a job -> when (until one of theirs ends)
-        self.offered: dict = {}                # learners with an offer not answered yet (one at a time) -> when
+        self.offered: dict = {}                # learners with an offer not answered yet (one at a time) ->
+                                               # ((generation, robot), when)
         self.ready: set = set()                # learners whose action server was matched once
         self.tries: dict = {}                  # (generation, robot) -> times it came back unlearned
         self.distrusted: set = set()           # learners caught with a wrong q
@@ -76,8 +80,20 @@ class Dispatcher:
             changes.append(Change(name, "fell silent", self.drop(name)))
         now = self.clock()
         self.full = {name: when for name, when in self.full.items() if self.held.get(name) and now - when < FULL_RETRY}
-        self.offered = {name: when for name, when in self.offered.items() if now - when < FULL_RETRY}
         return changes
+
+    def unanswered(self) -> list[tuple[str, LearningJob]]:
+        """The offers not answered in OFFER_TIMEOUT, with their learners: taken back, their
+        jobs go out again first."""
+        now, taken = self.clock(), []
+        for name, (key, when) in list(self.offered.items()):
+            if now - when >= OFFER_TIMEOUT:
+                del self.offered[name]
+                job = self.held[name].pop(key, None)
+                if job is not None and key not in self.results:
+                    self.todo.insert(0, job)
+                    taken.append((name, job))
+        return taken
 
     def drop(self, name: str) -> int:
         """Forget a learner; its jobs not learned go out again. The number of jobs it held."""
@@ -102,17 +118,25 @@ class Dispatcher:
             name = min(free, key=lambda n: len(self.held[n]))
             job = self.todo.pop(0)
             self.held[name][job.generation, job.robot] = job
-            self.offered[name] = self.clock()
+            self.offered[name] = ((job.generation, job.robot), self.clock())
             offers.append((name, job))
         return offers
 
     def answered(self, name: str, job: LearningJob, accepted: bool) -> None:
         """The learner answered an offer; a job it rejected goes out again first (unless the
-        learner was dropped meanwhile, which gave it back already)."""
-        self.offered.pop(name, None)
-        if accepted or name not in self.held:
+        learner was dropped meanwhile, which gave it back already). A job taken back
+        unanswered and accepted after all is the learner's again, if it is still to go out."""
+        key = (job.generation, job.robot)
+        if self.offered.get(name, (None,))[0] == key:
+            del self.offered[name]
+        if name not in self.held:
             return
-        if self.held[name].pop((job.generation, job.robot), None) is not None:
+        if accepted:
+            if key not in self.held[name] and any((j.generation, j.robot) == key for j in self.todo):
+                self.todo = [j for j in self.todo if (j.generation, j.robot) != key]
+                self.held[name][key] = job
+            return
+        if self.held[name].pop(key, None) is not None:
             self.todo.insert(0, job)
         self.full[name] = self.clock()
 
@@ -152,7 +176,10 @@ class Dispatcher:
         return self.verify > 0 and stream(self.seed, job.generation, job.robot, "verify").random() < self.verify
 
     def accept(self, result: LearningResult) -> None:
-        self.results[result.generation, result.robot] = result
+        """Take a result; its job, if it went out again meanwhile and is still to go, goes no more."""
+        key = (result.generation, result.robot)
+        self.results[key] = result
+        self.todo = [job for job in self.todo if (job.generation, job.robot) != key]
 
     def distrust(self, name: str, job: LearningJob) -> Change | None:
         """The learner gave a q that verification does not repeat: it gets no more jobs, and

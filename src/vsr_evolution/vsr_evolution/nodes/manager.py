@@ -13,7 +13,9 @@ all carry the run id, so runs that share a ROS domain do not mix. A job goes to 
 learner with a free slot (a full learner rejects it); the jobs of a learner that falls
 silent are handed out again, and a result that comes twice counts once. A job that comes
 back without a result (aborted, unsigned, malformed) is handed out again, up to
-MAX_TRIES times. Everything it
+MAX_TRIES times. Replies can be lost: an offer not answered in OFFER_TIMEOUT goes out
+again, and the result of a job its learner has ended is asked for again every
+RESULT_RETRY until it comes. Everything it
 publishes and sends is signed with the deployment key, and it takes only signed
 heartbeats and results (an unsigned result is logged and its job handed out again).
 Trust but verify: with `verify` = F, the best sample of a fraction F of the results
@@ -33,12 +35,13 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from vsr_evolution.core.dispatch import MAX_TRIES, Change, Dispatcher, agrees
+from vsr_evolution.core.dispatch import MAX_TRIES, OFFER_TIMEOUT, Change, Dispatcher, agrees
 from vsr_evolution.core.records import write_generations, write_result
 from vsr_evolution.core.run import RunConfig, evolve
 from vsr_evolution.core.runlog import RunLog, read_run
@@ -67,6 +70,8 @@ from vsr_sim.workers import Workers
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
+RESULT_RETRY = 10.0          # seconds after its job ended that a result not come is asked for again
+ENDED = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
 
 
 def resume_log(bag: str, given: dict) -> RunLog:
@@ -120,6 +125,8 @@ class Manager(Node):
         self.status_lock = threading.Lock()       # status goes out from two threads, the newest last
         self.dispatcher = Dispatcher(self.config.seed, values["verify"])
         self.learners: dict = {}               # learner action name -> ActionClient
+        self.awaited: dict = {}                # (learner, generation, robot) -> [goal handle, job, when it
+                                               # was seen ended (None: not yet)]: results not come
         self.done = threading.Event()             # the generation is learned, or the run failed
         self.failure: str | None = None
         self.exit_code = 0
@@ -218,7 +225,29 @@ class Manager(Node):
         with self.lock:
             for change in self.dispatcher.heard(alive, restarted):
                 self.changed(change)
+            for name, job in self.dispatcher.unanswered():
+                self.get_logger().warning(f"learner {name} did not answer the offer of robot {job.robot} of "
+                                          f"generation {job.generation} in {OFFER_TIMEOUT:g} s; it goes out again")
+            self.ask_again()
             self.hand_out()
+
+    def ask_again(self) -> None:
+        """Ask again for the results of jobs whose learners ended them RESULT_RETRY ago."""
+        now = time.monotonic()
+        for key, waiting in list(self.awaited.items()):
+            handle, job, seen = waiting
+            if key[0] not in self.learners:           # dropped: its jobs went to others
+                del self.awaited[key]
+            elif handle.status in ENDED and seen is None:
+                waiting[2] = now
+            elif seen is not None and now - seen >= RESULT_RETRY:
+                waiting[2] = now
+                self.get_logger().warning(f"the result of robot {job.robot} of generation {job.generation} from "
+                                          f"learner {key[0]} did not come; asked for again")
+                self.ask_result(key[0], job, handle)
+
+    def ask_result(self, name: str, job, handle) -> None:
+        handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
 
     def changed(self, change: Change) -> None:
         """Make the action client of a learner that joined, or end that of one dropped, and say so."""
@@ -241,13 +270,15 @@ class Manager(Node):
         accepted = handle is not None and handle.accepted
         with self.lock:
             self.dispatcher.answered(name, job, accepted)
+            if accepted:
+                self.awaited[name, job.generation, job.robot] = [handle, job, None]
+                self.ask_result(name, job, handle)
             self.hand_out()                              # its next offer, or another learner's
-        if accepted:
-            handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
 
     def on_result(self, name: str, job, future) -> None:
         answer = future.result()
         with self.lock:
+            self.awaited.pop((name, job.generation, job.robot), None)
             self.dispatcher.ended(name, job)
             if not self.dispatcher.wanted(name, job):
                 return                                   # a result that came twice, or from a liar
