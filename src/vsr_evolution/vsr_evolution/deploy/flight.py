@@ -81,7 +81,7 @@ class Flight:
     folder: RunFolder
     run_id: str
     manager: subprocess.Popen
-    recorder: subprocess.Popen | None    # None until a resumed run's manager has announced it
+    recorder: subprocess.Popen | None
     record: bool
     children: Children
     log: object
@@ -92,19 +92,16 @@ class Flight:
     @classmethod
     def start(cls, children: Children, config: RunConfig, folder: RunFolder, verify: float, log,
               resumed: RunLog | None, run_id: str | None = None, record: bool = True) -> "Flight":
-        """Start a run's manager (and for a new run, its recorder): from `resumed`, its
-        bag's log, or afresh."""
+        """Start a run's manager and its recorder: from `resumed`, its bag's log, or afresh.
+        A resumed run's recorder opens the bag once the manager has read it (vsr-recorder)."""
         folder.path.mkdir(parents=True, exist_ok=True)
         run_id = resumed.run if resumed else run_id or uuid.uuid4().hex
         manager = children.start(manager_arguments(config, folder.path, run_id, folder.bag if resumed else None,
                                                    verify=verify), log, "-r", f"__node:=manager_{run_id[:8]}")
         flight = cls(config, folder, run_id, manager, None, record, children, log,
                      replayed=len(resumed.learned) * config.evals if resumed else 0)
-        # A resumed run's recorder starts once the manager has read the bag and announced
-        # the run (it would otherwise find the file being appended); what the manager
-        # publishes meanwhile is latched, so none of it is lost.
-        if record and not resumed:
-            flight.recorder = flight._recorder(append=False)
+        if record:
+            flight.recorder = flight._recorder(append=resumed is not None)
         return flight
 
     def _recorder(self, append: bool) -> subprocess.Popen:
@@ -112,11 +109,9 @@ class Flight:
                                     "--name", f"recorder_{self.run_id[:8]}"] + (["--append"] if append else []),
                                    self.log)
 
-    def finished(self, announced: set, pool: Pool, say: Callable[[str], None]) -> bool:
-        """True once the run has finished and its bag is whole, starting its recorder (again)
-        meanwhile as needed; Failed if it cannot go on."""
-        if self.record and self.recorder is None and self.run_id in announced:    # a resumed run is read
-            self.recorder = self._recorder(append=True)
+    def finished(self, pool: Pool, say: Callable[[str], None]) -> bool:
+        """True once the run has finished and its bag is whole, starting its recorder again
+        meanwhile if it dies; Failed if it cannot go on."""
         if self.recorder is not None and self.recorder.poll() not in (None, 0) and self.manager.poll() is None:
             pool.ended(f"the recorder of {self.folder.path}", self.recorder, say)     # another appends to the bag
             if self.folder.bag.exists():

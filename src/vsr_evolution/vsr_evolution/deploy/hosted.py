@@ -108,7 +108,7 @@ class HostedFlight:
     def _recorded(self) -> None:
         self.recorded = True
 
-    def finished(self, announced: set, pool: Pool, say: Callable[[str], None]) -> bool:
+    def finished(self, pool: Pool, say: Callable[[str], None]) -> bool:
         """True once the run has finished and its bag is whole (its nodes are destroyed
         then); Failed if it cannot go on."""
         if self.host.error is not None:

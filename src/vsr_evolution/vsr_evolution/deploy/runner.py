@@ -28,13 +28,13 @@ from vsr_evolution.deploy.pool import (
     pool_commands,
     stop,
 )
-from vsr_msgs.msg import CampaignStatus, Run, RunStatus
+from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import Key
 from vsr_msgs_py.trust import Trust
 
 STATUS_PERIOD = 1.0          # seconds between progress reports
-HEARD = topics.latched(100)  # status and run messages of many managers at once: none lost to a depth of 1
+HEARD = topics.latched(100)  # the status of many managers at once: none lost to a depth of 1
 
 
 @dataclass
@@ -137,8 +137,6 @@ class Runner:
                 flight.last = status
                 self.report(progress.status(self.label, time.monotonic() - started), status)
         trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
-        announced: set[str] = set()
-        trust.subscription(Run, topics.RUN, lambda r: announced.add(r.run), HEARD)
         publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS) if self.publish else None
         started, told, code = time.monotonic(), 0.0, 0
         try:
@@ -154,7 +152,7 @@ class Runner:
                 if pending and not flights:
                     raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
                 for flight in list(flights.values()):
-                    if flight.finished(announced, pool, self.say):
+                    if flight.finished(pool, self.say):
                         del flights[flight.run_id]
                         self._finish(flight, progress)
                 pool.keep(self.say)

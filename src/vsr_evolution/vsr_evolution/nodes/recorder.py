@@ -8,7 +8,10 @@ run is flushed to disk as it comes (a killed run loses at most the job in flight
 rest every few seconds. With
 `--run RUN_ID` it records that run only (other runs on the domain are skipped; the
 heartbeats of the shared nodes are kept) and closes the bag once the run's end is
-recorded. It records only what is signed with the deployment key and fits the run's
+recorded; with `--append` too, it opens the bag only once it hears that run's Run,
+which its manager publishes after reading the bag, holding what comes before: started
+with the manager, it misses nothing of a short resumed run, and the manager never finds
+the bag being appended to. It records only what is signed with the deployment key and fits the run's
 settings (the first Run of a run id; a generation of its size and bodies, once; a
 result of its lengths), so a bag holds nothing an outsider sent and reads whole. The
 bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`, `vsr-replay`,
@@ -60,8 +63,9 @@ class Recorder(Node):
         self.kinds: dict[str, type] = {}            # topic -> its message class
         self.settings: dict[str, tuple] = {}        # run id -> (its first Run, its RunShape)
         self.generations: dict[tuple, list] = {}    # (run id, generation) -> its bodies, as first recorded
-        self.bag = BagWriter(options.out, append=options.append,
-                             custom_data={"run": options.run} if options.run else None)
+        self.out, self.append = options.out, options.append
+        self.bag = None if options.append and options.run else self.opened()
+        self.held: list = []                        # (topic, data, info, fields) that came before the bag opened
         self.config = None                          # the recorded run's Run message, once heard
         self.extras: dict[str, object] = {}         # run id -> its first RunExtras
         self.has_extras = False                     # the recorded run's RunExtras recorded
@@ -101,6 +105,21 @@ class Recorder(Node):
         except ValueError as error:
             self.trust.reject(f"not recorded: a message on {topic}: {error}")
             return
+        if self.bag is None:
+            self.held.append((topic, data, info, fields))
+            if topic != topics.RUN:
+                return
+            self.bag = self.opened()             # the manager has read the bag: the run goes on in it
+            for held in self.held:
+                self.write(*held)
+            self.held = []
+        else:
+            self.write(topic, data, info, fields)
+
+    def opened(self) -> BagWriter:
+        return BagWriter(self.out, append=self.append, custom_data={"run": self.only} if self.only else None)
+
+    def write(self, topic: str, data: bytes, info: dict, fields) -> None:
         if topic not in self.added:                 # in the bag from its first message, with the QoS it came by
             type_name, qos = topics.RECORDED[topic]
             self.bag.add_topic(topic, type_name, [qos_dict(qos)])
@@ -169,7 +188,7 @@ class Recorder(Node):
                 f"ROS_DOMAIN_ID, with the same key, and (without multicast) the same ROS_DISCOVERY_SERVER?")
 
     def flush(self) -> None:
-        if self.dirty:
+        if self.dirty and self.bag is not None:
             self.bag.flush()
             self.dirty = False
 
@@ -177,9 +196,12 @@ class Recorder(Node):
         return self.file_logger or super().get_logger()
 
     def destroy_node(self) -> None:
-        self.bag.close()
-        size = sum(f.stat().st_size for f in self.bag.directory.iterdir())
-        said = f"closed the bag: {self.bag.message_count} messages, {size / 1e6:.1f} MB"
+        if self.bag is None:
+            said = f"did not open the bag: run {self.only} was not heard ({len(self.held)} messages dropped)"
+        else:
+            self.bag.close()
+            size = sum(f.stat().st_size for f in self.bag.directory.iterdir())
+            said = f"closed the bag: {self.bag.message_count} messages, {size / 1e6:.1f} MB"
         if self.file_logger:              # hosted: the process's CPU is not the recorder's
             self.file_logger.info(said)
         else:                             # printed: the context (and with it /rosout) may be shut down by now
