@@ -76,8 +76,8 @@ class ArchiveNode(Node):
         self.runs: dict[str, RunArchive] = {}
         self.settings: dict[str, Run] = {}               # run id -> its Run message, the first heard
         self.ended: set[str] = set()                     # runs forgotten at their end, until they go on
-        self.trust.subscription(Run, topics.RUN, self.on_run, topics.RUN_QOS)
-        self.trust.subscription(Generation, topics.GENERATION, self.on_generation, topics.GENERATION_QOS)
+        self.trust.subscription(Run, topics.RUN, self.on_run, topics.heard(topics.RUN_QOS))
+        self.trust.subscription(Generation, topics.GENERATION, self.on_generation, topics.heard(topics.GENERATION_QOS))
         self.trust.subscription(ResultMsg, topics.RESULTS, self.on_result, topics.RESULTS_QOS)
         self.create_service(GetTeachers, topics.GET_TEACHERS, self.on_get_teachers, qos_profile=topics.SERVICE_QOS)
         self.create_service(ArchiveStatus, topics.ARCHIVE_STATUS, self.on_status, qos_profile=topics.SERVICE_QOS)

@@ -27,6 +27,14 @@ def latched(depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def heard(qos: QoSProfile) -> QoSProfile:
+    """A reader's profile for a topic of many publishers (every run's manager): a keyless
+    topic keeps one history for all of them, so a depth of 1 or 2 lets one manager's
+    message overwrite another's before the reader takes it (two Runs at once lost one)."""
+    return QoSProfile(depth=max(qos.depth, 1000), history=qos.history, reliability=qos.reliability,
+                      durability=qos.durability)
+
+
 RUN_QOS = latched(1)
 GENERATION_QOS = latched(2)
 GENERATION_STATS_QOS = latched(2)

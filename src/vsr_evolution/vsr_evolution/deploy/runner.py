@@ -34,7 +34,7 @@ from vsr_msgs_py.signing import Key
 from vsr_msgs_py.trust import Trust
 
 STATUS_PERIOD = 1.0          # seconds between progress reports
-HEARD = topics.latched(100)  # the status of many managers at once: none lost to a depth of 1
+HEARD = topics.heard(topics.STATUS_QOS)    # the status of every run in flight
 
 
 @dataclass
