@@ -234,6 +234,8 @@ def same_as_evolve(folder: Path, references: dict) -> None:
     for run, reference in references.items():
         assert [(folder / run / f).read_bytes() for f in FILES] == [(reference / f).read_bytes() for f in FILES], run
 
+BOTH_SESSIONS = 420             # seconds; the tests' timeout is 600
+
 
 @dataclass
 class KilledAndResumed:
@@ -256,7 +258,8 @@ def killed_and_resumed(tmp_path_factory, module_domain) -> KilledAndResumed:
     later stage's run is in flight, then --resume'd; its learner and a worker are SIGKILLed
     while it learns. A watcher hears the progress on /vsr/campaign. The fixture fails (its
     tests error) if the first session ends or stalls before the SIGKILL, or the resumed one
-    does not end with 0 within the 600 s both sessions have."""
+    does not end with 0 within the BOTH_SESSIONS seconds both sessions have (about 50 here;
+    a stalled one's processes print their stacks into the failure, with the runs' logs)."""
     folder = tmp_path_factory.mktemp("campaign") / "c"
     runs = SMOKE.runs()
     evolved = [folder / run.folder / "result.json" for run in runs if run.stage == "evolution"]
@@ -279,10 +282,11 @@ def killed_and_resumed(tmp_path_factory, module_domain) -> KilledAndResumed:
         try:
             process = start([executable("vsr-campaign"), "smoke", "--out", str(folder), "--workers", "2"])
             started.append(process)
-            deadline = time.monotonic() + 600
+            deadline = time.monotonic() + BOTH_SESSIONS
             while not (all(map(Path.exists, evolved)) and in_flight()):
                 assert process.poll() is None, "the campaign ended before the kill:\n" + output(process)
-                assert time.monotonic() < deadline, "no later stage's run in flight in 600 s:\n" + output(process)
+                assert time.monotonic() < deadline, "no later stage's run in flight in time:\n" + \
+                    stalled(process, folder, module_domain)
                 executor.spin_once(timeout_sec=0.1)
             kept = [path.stat().st_mtime_ns for path in evolved]
             os.kill(process.pid, signal.SIGKILL)        # its nodes run in sessions of their own and end with it
@@ -305,12 +309,11 @@ def killed_and_resumed(tmp_path_factory, module_domain) -> KilledAndResumed:
                         [(pid, command) for pid, command in nodes if "vsr-worker" in command][:1]
                     for pid, _ in killed:
                         os.kill(pid, signal.SIGKILL)
-            try:
-                code = resumed.wait(timeout=60)
-            except subprocess.TimeoutExpired:
-                code = "none: still running 60 s after the deadline"
-            assert code == 0, f"the resumed campaign's exit: {code}\n" + output(resumed) + \
-                (folder / "nodes.log").read_text()
+            if resumed.poll() is None:
+                raise AssertionError("the resumed campaign did not end in time:\n" +
+                                     stalled(resumed, folder, module_domain))
+            assert resumed.returncode == 0, f"the resumed campaign's exit: {resumed.returncode}\n" + \
+                output(resumed) + (folder / "nodes.log").read_text()
             for _ in range(20):                         # the last status, if it is still on its way
                 executor.spin_once(timeout_sec=0.05)
         finally:
@@ -320,6 +323,18 @@ def killed_and_resumed(tmp_path_factory, module_domain) -> KilledAndResumed:
                     process.wait()
     return KilledAndResumed(folder=folder, heard_first=heard_first, heard=heard, left=left, going=going,
                             evolved=evolved, kept=kept, killed=[command for _, command in killed], said=output(resumed))
+
+
+def stalled(campaign, folder: Path, domain: int) -> str:
+    """What a campaign that stalled says: the stacks of its threads and of its nodes' (SIGUSR1
+    has each print them), its output and the last lines of every log in its folder."""
+    for pid in [campaign.pid, *processes_on_domain(domain)]:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGUSR1)
+    time.sleep(3)
+    logs = "".join(f"\n== {log.relative_to(folder)}:\n" + "\n".join(log.read_text().splitlines()[-40:])
+                   for log in sorted(folder.rglob("*.log")))
+    return output(campaign) + logs
 
 
 def finished_runs(folder: Path, said: str) -> int:

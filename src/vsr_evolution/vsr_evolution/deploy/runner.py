@@ -2,8 +2,11 @@
 one rclpy context of the process that starts them. A vsr-launch is a runner of one run,
 whose manager and recorder are processes; a vsr-campaign one of many, hosted in its own
 process. It hears every run's status, starts again what dies, reports
-progress through one callback, and stops every process it started when it ends."""
+progress through one callback, and stops every process it started when it ends. As a
+node's, its process prints the stacks of its threads on `kill -USR1`."""
+import faulthandler
 import os
+import signal
 import time
 from dataclasses import dataclass, field
 from functools import partial
@@ -103,6 +106,7 @@ class Runner:
     def run(self, pending: list[Scheduled], progress: Progress) -> int:
         """Run `pending` to their ends: 0, 1 if a run or node failed (what is finished is
         kept), 130 if interrupted."""
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
         server, own = self.settings.server()
         children = Children(self.key_file, server)
         logs: dict[Path, object] = {}
