@@ -29,6 +29,17 @@ def test_diagonal_contact_is_not_connected():
     assert "not 4-connected" in vbody.problem(body)
 
 
+def test_parts_are_counted_as_scipys_ndimage_label_counts_them():
+    """The flood fill that replaced ndimage.label (an import of 0.3 s in every node)."""
+    from scipy import ndimage
+    rng = np.random.default_rng(3)
+    for density in (0.2, 0.4, 0.6, 0.8):
+        for _ in range(1500):
+            filled = rng.random((5, 5)) < density
+            assert vbody.four_connected_parts(filled) == \
+                ndimage.label(filled, structure=ndimage.generate_binary_structure(2, 1))[1], filled
+
+
 def test_parse_and_text_round_trip():
     assert vbody.to_text(WALKER) == "00000/33333/30003/30003/40004"
     for text in ("0000/33333/30003/30003/40004", "00000/33333/30003/30003/4000x", "1"):

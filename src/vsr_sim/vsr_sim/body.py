@@ -6,13 +6,10 @@ graph, because the simulator (validation), the sample archive (Similar-* strateg
 and the GA (diversity) all need it.
 """
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import ConvexHull
 
 SIZE = 5
 EMPTY, RIGID, SOFT, H_ACT, V_ACT = range(5)
 ACTUATORS = (H_ACT, V_ACT)
-_FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
 
 
 def problem(body) -> str | None:
@@ -28,12 +25,29 @@ def problem(body) -> str | None:
     filled = array != EMPTY
     if not filled.any():
         return "body is empty"
-    _, parts = ndimage.label(filled, structure=_FOUR_CONNECTED)
+    parts = four_connected_parts(filled)
     if parts != 1:
         return f"body is not 4-connected: {parts} separate parts"
     if not np.isin(array, ACTUATORS).any():
         return "body has no actuator (voxel type 3 or 4)"
     return None
+
+
+def four_connected_parts(filled: np.ndarray) -> int:
+    """The number of 4-connected parts of the True cells (a flood fill: scipy's
+    ndimage.label gives the same count, but importing it cost every node 0.3 s)."""
+    left = set(zip(*np.nonzero(filled)))
+    parts = 0
+    while left:
+        parts += 1
+        stack = [left.pop()]
+        while stack:
+            row, col = stack.pop()
+            for cell in ((row - 1, col), (row + 1, col), (row, col - 1), (row, col + 1)):
+                if cell in left:
+                    left.remove(cell)
+                    stack.append(cell)
+    return parts
 
 
 def validate(body) -> np.ndarray:
@@ -73,6 +87,8 @@ def active_rate(body: np.ndarray) -> float:
 
 def compactness(body: np.ndarray) -> float:
     """Body area over the area of the convex hull of its voxels (unit squares)."""
+    from scipy.spatial import ConvexHull  # here: only the analysis needs it
+
     cells = np.argwhere(body != EMPTY)
     corners = (cells[:, None, :] + np.array([[0, 0], [0, 1], [1, 0], [1, 1]])).reshape(-1, 2)
     return float(len(cells) / ConvexHull(corners).volume)

@@ -9,7 +9,6 @@ from typing import Callable
 
 import numpy as np
 
-from vsr_evolution.analysis.report import analyze_campaign
 from vsr_evolution.campaign.plan import FILE, PRESETS, Campaign, PlannedRun
 from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
@@ -110,6 +109,9 @@ def run_campaign(folder: Path, campaign: Campaign, settings: PoolSettings, say: 
         code = runner.run(pending, progress)
         if code:
             return code
+    # Imported here: with matplotlib and scipy it costs 1.5-2 s, which the runs need not wait for.
+    from vsr_evolution.analysis.report import analyze_campaign
+
     try:
         analysis = analyze_campaign(folder, say=say)
     except ValueError as error:

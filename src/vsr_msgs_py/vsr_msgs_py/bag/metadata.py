@@ -13,6 +13,7 @@ from ament_index_python.packages import PackageNotFoundError, get_package_share_
 VERSION = 9  # rosbag2_storage/bag_metadata.hpp: BagMetadata::version
 PROFILE = "ros2"  # the MCAP profile of rosbag2's storage files
 NO_TIME = 2**63 - 1  # nanoseconds::max(): rosbag2's starting_time of a bag/file without messages
+LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's: a bag's metadata.yaml 5x faster
 
 
 class IncompleteBag(ValueError):
@@ -85,7 +86,7 @@ def qos_dict(qos) -> dict:
 
 def channel_qos(channel_metadata: dict) -> list:
     """The offered QoS profiles (qos_dict()s) an mcap channel of rosbag2 holds."""
-    return yaml.safe_load(channel_metadata.get("offered_qos_profiles") or "[]") or []
+    return yaml.load(channel_metadata.get("offered_qos_profiles") or "[]", Loader=LOADER) or []
 
 
 @dataclass
@@ -152,7 +153,7 @@ def read_metadata(directory: Path) -> dict:
                                 f"`vsr-bag recover {directory}` rebuilds it")
         raise ValueError(f"{directory}: no metadata.yaml, so not a rosbag2 bag")
     try:
-        info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+        info = yaml.load(path.read_text(), Loader=LOADER)["rosbag2_bagfile_information"]
         names, storage = list(info["relative_file_paths"]), info["storage_identifier"]
         entries = [(e["path"], e["message_count"]) for e in info["files"]]
         topics = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"] or []}
