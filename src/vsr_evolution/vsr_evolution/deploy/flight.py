@@ -54,10 +54,12 @@ def manager_arguments(config: RunConfig | None, out: Path, run_id: str, resume: 
         for word in parameter(name, value)]
 
 
-def resume_point(folder: RunFolder, config: RunConfig, say: Callable[[str], None]) -> RunLog | None:
-    """What a run goes on from: the log of its folder's bag (recovered if it was killed),
-    None to start afresh (no bag, or one whose recorder died before it held the run);
-    Failed if the bag cannot be read or is another run's."""
+def resume_point(folder: RunFolder, config: RunConfig, say: Callable[[str], None],
+                 results: str = "none") -> RunLog | None:
+    """What a run goes on from: the log of its folder's bag (recovered if it was killed;
+    with what `results` keeps of its results), None to start afresh (no bag, or one whose
+    recorder died before it held the run); Failed if the bag cannot be read or is
+    another run's."""
     if not folder.bag.exists():
         return None
     try:
@@ -66,7 +68,7 @@ def resume_point(folder: RunFolder, config: RunConfig, say: Callable[[str], None
             shutil.rmtree(folder.bag)
             say(f"{folder.bag} held no run (its recorder was killed first): {folder.path} starts afresh")
             return None
-        log = recovered(folder.bag, say)
+        log = recovered(folder.bag, say, results)
     except Exception as error:        # whatever the reader says of a broken bag, said as such
         raise Failed(f"cannot resume {folder.path} from {folder.bag}: {error}") from None
     if log.config != config:

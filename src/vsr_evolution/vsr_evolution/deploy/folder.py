@@ -84,15 +84,16 @@ class RunFolder:
         return ""
 
 
-def recovered(bag: Path, say: Callable[[str], None]) -> RunLog:
-    """The run of a bag (its settings and run id), recovered first if its recorder was
-    killed; ValueError if it is not a run's bag."""
+def recovered(bag: Path, say: Callable[[str], None], results: str = "none") -> RunLog:
+    """The run of a bag (its settings and run id, and what `results` keeps of its results:
+    runlog.KEPT), recovered first if its recorder was killed; ValueError if it is not a
+    run's bag."""
     try:
-        return read_run(bag, results="none")
+        return read_run(bag, results=results)
     except IncompleteBag:
         info = recover(bag)
         say(f"{bag} was not closed (the run was killed): recovered, {info.message_count} messages saved")
-        return read_run(bag, results="none")
+        return read_run(bag, results=results)
 
 
 def recovered_topics(bag: Path) -> set[str]:

@@ -82,8 +82,9 @@ class HostedFlight:
     @classmethod
     def start(cls, host: Host, config: RunConfig, folder: RunFolder, verify: float, log, resumed: RunLog | None,
               run_id: str | None = None, record: bool = True) -> "HostedFlight":
-        """Add a run's manager and recorder to `host`: from `resumed`, its bag's log, or
-        afresh; Failed if its manager cannot start (bad settings or bag)."""
+        """Add a run's manager and recorder to `host`: from `resumed`, its bag's log (read
+        with its results for a resume, which the manager takes as it is), or afresh; Failed
+        if its manager cannot start (bad settings or bag)."""
         folder.path.mkdir(parents=True, exist_ok=True)
         run_id = resumed.run if resumed else run_id or uuid.uuid4().hex
         flight = cls(config, folder, run_id, host, record,
@@ -92,7 +93,7 @@ class HostedFlight:
         try:     # a resumed run's manager has read its bag once made: its recorder may append to it then
             flight.manager = Manager(Namespace(key=host.key), f"manager_{run_id[:8]}",
                                      tuple(Parameter(name, value=value) for name, value in values.items()),
-                                     log, flight._manager_ended)
+                                     log, flight._manager_ended, resumed)
         except Exception as error:
             raise Failed(f"the manager of {folder.path} failed: {error}") from None
         host.add(flight.manager)

@@ -190,7 +190,9 @@ class Runner:
             except (OSError, ValueError, KeyError) as error:
                 raise Failed(f"cannot take the bodies of {run.folder.path} from its evolution runs: {error!r}") \
                     from None
-        resumed = run.resumed or resume_point(run.folder, run.config, self.say)
+        # A hosted manager is handed the log its bag is read into, once: a paper-size bag is 1.3 GB.
+        resumed = run.resumed or resume_point(run.folder, run.config, self.say,
+                                              results="resume" if self.hosted else "none")
         run.folder.path.mkdir(parents=True, exist_ok=True)
         flight = start(run.config, run.folder, self.settings.verify, log_of(run.folder.path), resumed, run.run_id,
                        record=self.record)

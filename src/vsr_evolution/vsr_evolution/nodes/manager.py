@@ -86,10 +86,11 @@ class Manager(Node):
     """The manager of one run. As a process (vsr-manager) it takes its settings from the
     command line and shuts its context down when the run ends; hosted in a process of
     many runs (vsr-campaign) it is given its name, settings (`parameters`), the file its
-    log lines go to too, and `on_end`, called with the exit code when the run ends."""
+    log lines go to too, `on_end`, called with the exit code when the run ends, and the
+    log of the bag it resumes (read with results="resume"), which it then does not read."""
 
     def __init__(self, options, name: str = "manager", parameters: tuple[Parameter, ...] = (), log_file=None,
-                 on_end: Callable[[int], None] | None = None):
+                 on_end: Callable[[int], None] | None = None, resumed: RunLog | None = None):
         self.file_logger = None
         super().__init__(name, parameter_overrides=list(parameters),
                          automatically_declare_parameters_from_overrides=True)
@@ -97,7 +98,7 @@ class Manager(Node):
         self.on_end = on_end or (lambda code: self.context.try_shutdown())
         given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
         values = settings({name: value for name, value in given.items() if name not in ROS_OWN})
-        self.log = resume_log(values["resume"], given) if values["resume"] else None
+        self.log = resumed or (resume_log(values["resume"], given) if values["resume"] else None)
         if self.log:
             values |= self.log.config.as_dict() | {"run_id": self.log.run}
         for name, value in values.items():
