@@ -1,5 +1,6 @@
 """The recorder of a resumed run, started with its manager: it leaves the bag alone until
-the manager, having read it, publishes the run's Run, and then records what came before too."""
+the manager, having read it, publishes the run's Run, and then records what came before too;
+a hosted recorder is destroyed only between callbacks."""
 import time
 from argparse import Namespace
 
@@ -10,8 +11,9 @@ from ros_helpers import key, signed
 from std_msgs.msg import String
 
 from vsr_evolution.core.run import RunConfig
+from vsr_evolution.deploy.hosted import Host
 from vsr_evolution.nodes.recorder import Recorder
-from vsr_msgs.msg import Run, RunStatus
+from vsr_msgs.msg import Heartbeat, Run, RunStatus
 from vsr_msgs_py import bag, topics
 from vsr_msgs_py.convert import run_to_msg
 
@@ -56,3 +58,30 @@ def appended(folder, executor) -> None:
     assert recorded == ["/chatter", topics.STATUS, topics.RUN] or \
         recorded == ["/chatter", topics.RUN, topics.STATUS]
     assert (folder / "bag_1.mcap").exists()
+
+
+def test_a_hosted_recorder_removed_while_it_records_closes_its_bag_between_messages(tmp_path, ros_domain):
+    """Host.remove destroys a node between two of the executor's callbacks: a recorder
+    taken away while heartbeats pour in never writes into the bag it has closed (the
+    hosted nodes failed with 'write to closed file' when it was destroyed from the
+    runner's thread)."""
+    rclpy.init(domain_id=ros_domain)
+    try:
+        host = Host(rclpy.get_default_context(), key())
+        node = rclpy.create_node("beating")
+        beats = node.create_publisher(Heartbeat, topics.LEARNERS, topics.HEARTBEAT_QOS)
+        for attempt in range(5):
+            recorder = Recorder(Namespace(out=tmp_path / f"bag{attempt}", append=False, run=RUN,
+                                          name=f"hosted_recorder_{attempt}", key=key()), on_end=lambda: None)
+            host.add(recorder)
+            deadline = time.monotonic() + 30
+            while not beats.get_subscription_count() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            for sequence in range(400):
+                beats.publish(signed(Heartbeat(server="/a/learn", boot=1, sequence=sequence + 1)))
+            host.remove(recorder)
+            assert host.error is None, host.error
+            assert bag.check(tmp_path / f"bag{attempt}").message_count > 0
+        host.close()
+    finally:
+        rclpy.try_shutdown()

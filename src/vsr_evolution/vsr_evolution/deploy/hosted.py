@@ -50,9 +50,22 @@ class Host:
         self.executor.add_node(node)
 
     def remove(self, node: Node) -> None:
-        """Stop spinning `node` and destroy it."""
-        self.executor.remove_node(node)
-        node.destroy_node()
+        """Stop spinning `node` and destroy it, in the executor's thread: between two
+        callbacks, never during one of the node's (a recorder's flush into the bag it
+        closes)."""
+        def removal() -> None:
+            self.executor.remove_node(node)
+            node.destroy_node()
+        if not self.thread.is_alive():           # stopped by an error, or by the context's shutdown
+            removal()
+            return
+        task = self.executor.create_task(removal)
+        while not task.done() and self.thread.is_alive():
+            time.sleep(0.005)
+        if task.exception() is not None:
+            raise task.exception()
+        if not task.done():                       # the executor stopped before it ran the removal
+            removal()
 
     def close(self) -> None:
         """Destroy every node still hosted (closing their bags) and stop the executor."""

@@ -91,7 +91,7 @@ class Manager(Node):
 
     def __init__(self, options, name: str = "manager", parameters: tuple[Parameter, ...] = (), log_file=None,
                  on_end: Callable[[int], None] | None = None, resumed: RunLog | None = None):
-        self.file_logger = None
+        self.file_logger, self.gone = None, False
         super().__init__(name, parameter_overrides=list(parameters),
                          automatically_declare_parameters_from_overrides=True)
         self.file_logger = FileLogger(super().get_logger(), log_file) if log_file else None
@@ -164,6 +164,7 @@ class Manager(Node):
         return self.file_logger or super().get_logger()
 
     def destroy_node(self) -> None:
+        self.gone = True                       # answers that come after are not ours to take
         self.heard.close()
         if self.workers:
             self.workers.heard.close()
@@ -267,6 +268,8 @@ class Manager(Node):
                 lambda future, n=name, j=job: self.on_goal(n, j, future))
 
     def on_goal(self, name: str, job, future) -> None:
+        if self.gone:
+            return
         handle = future.result()
         accepted = handle is not None and handle.accepted
         with self.lock:
@@ -277,6 +280,8 @@ class Manager(Node):
             self.hand_out()                              # its next offer, or another learner's
 
     def on_result(self, name: str, job, future) -> None:
+        if self.gone:
+            return
         answer = future.result()
         with self.lock:
             self.awaited.pop((name, job.generation, job.robot), None)
@@ -330,6 +335,8 @@ class Manager(Node):
             lambda future: self.on_checked(name, job, result, msg, best, future))
 
     def on_checked(self, name: str, job, result, msg, best: int, future) -> None:
+        if self.gone:
+            return
         with self.lock:
             if not self.dispatcher.check_wanted(name, job):
                 self.hand_out()                          # a job of a learner caught meanwhile goes out again
