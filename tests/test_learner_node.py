@@ -32,14 +32,15 @@ JOB = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
                   settings=BOSettings(n_final=3, n_0=1), strategy="individual")
 
 
-def learn(executor, client, msg):
+def learn(executor, client, msg, learner):
+    """The learner's answer to the job; a failure says what the learner printed."""
     sent = client.send_goal_async(Learn.Goal(job=signed(msg)))
     executor.spin_until_future_complete(sent, timeout_sec=60)
     handle = sent.result()
-    assert handle is not None and handle.accepted
+    assert handle is not None and handle.accepted, "the goal was not accepted in 60 s:\n" + output(learner)
     result = handle.get_result_async()
     executor.spin_until_future_complete(result, timeout_sec=300)
-    assert result.done(), "no result"
+    assert result.done(), "no result in 300 s:\n" + output(learner)
     return result.result().result
 
 
@@ -64,9 +65,9 @@ def test_learner_node(ros_context, executor):
             change(msg)
             bad.append((msg, problem))
         for msg, problem in bad:
-            answer = learn(executor, client, msg)
+            answer = learn(executor, client, msg, processes[1])
             assert not answer.result.samples and problem in answer.message, answer.message
-        answer = learn(executor, client, job_to_msg(JOB, "learner-test"))          # still serving
+        answer = learn(executor, client, job_to_msg(JOB, "learner-test"), processes[1])     # still serving
         assert answer.result.run == "learner-test" and key().verify(answer.result)
         got = result_fields(answer.result)
         expected = run_job(JOB)
@@ -94,7 +95,7 @@ def test_learner_node(ros_context, executor):
         # A social job whose teachers never come (there is no archive here) frees its slot.
         social = job_to_msg(LearningJob(1, 0, BODY, make_task("steps"), seed=5, settings=BOSettings(n_final=3, n_0=1),
                                         strategy="best-one", parent=0), "unknown-run")
-        answer = learn(executor, client, social)
+        answer = learn(executor, client, social, processes[1])
         assert not answer.result.samples and "no teachers after 3 s; no archive answered" in answer.message
     finally:
         for process in processes:
@@ -120,7 +121,7 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
         job = LearningJob(0, 3, BODY, make_task("steps"), initial=(THETA,), seed=5,
                           settings=BOSettings(n_final=2, n_0=1), strategy="individual")
         started = time.monotonic()
-        answer = learn(executor, client, job_to_msg(job, "busy-test"))
+        answer = learn(executor, client, job_to_msg(job, "busy-test"), processes[1])
         during = [t for t in heard if t >= started] + [time.monotonic()]
         assert time.monotonic() - started >= 30                      # two asks of 15 s: theta, a suggestion
         assert np.array_equal(result_fields(answer.result)["q"], run_job(job).q)
@@ -137,6 +138,7 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
             assert stop(process) == 0, output(process)
 
 
+@pytest.mark.filterwarnings("ignore:failed to send response")     # the stuck worker's answer, once released
 def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor):
     """A worker that is heard but never answers (a lost reply looks the same) holds an
     episode for VSR_TEST_EPISODE_TIMEOUT (2 s here) only: then a worker that does answer
