@@ -6,8 +6,8 @@ in OFFER_TIMEOUT is taken back (a reply can be lost; if the learner took the job
 all, the first result counts). A learner that falls silent, starts again or is caught
 with a wrong q gives its jobs back; a job that comes back unlearned goes out again,
 MAX_TRIES times at most; a result that comes twice, or for a past generation, counts
-once or not at all. The caller serialises the calls (one lock)
-and says what the learners answer; time comes from `clock`, so tests need not sleep.
+once or not at all. The caller serialises the calls (one lock) and says what the
+learners answer; time comes from `clock`, so tests need not sleep.
 """
 import struct
 import time

@@ -53,18 +53,19 @@ class Host:
         """Stop spinning `node` and destroy it, in the executor's thread: between two
         callbacks, never during one of the node's (a recorder's flush into the bag it
         closes)."""
+        removed = threading.Event()
+
         def removal() -> None:
-            self.executor.remove_node(node)
-            node.destroy_node()
-        if not self.thread.is_alive():           # stopped by an error, or by the context's shutdown
-            removal()
-            return
-        task = self.executor.create_task(removal)
-        while not task.done() and self.thread.is_alive():
-            time.sleep(0.005)
-        if task.exception() is not None:
-            raise task.exception()
-        if not task.done():                       # the executor stopped before it ran the removal
+            try:
+                self.executor.remove_node(node)
+                node.destroy_node()
+            finally:
+                removed.set()
+        if self.thread.is_alive():               # else stopped by an error, or by the context's shutdown
+            self.executor.create_task(removal)    # (an error in it stops the host, as a callback's does)
+            while not removed.wait(0.05) and self.thread.is_alive():
+                pass
+        if not removed.is_set():
             removal()
 
     def close(self) -> None:
