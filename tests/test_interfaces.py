@@ -35,18 +35,24 @@ from vsr_sim.tasks import Task as CoreTask, make_task
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WALKER = "00000/33333/30003/30003/40004"
 
+# It stops on SIGTERM as the nodes do (vsr_msgs_py.spin): with rclpy's own handlers, one
+# stop of many left it spinning for 30 s.
 PUBLISHER = textwrap.dedent(f"""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
     from vsr_msgs.msg import Body, Heartbeat, Task
     from vsr_msgs_py.convert import body_to_msg
+    from vsr_msgs_py.spin import stop_on_signals, until_shutdown
     from vsr_sim.body import parse
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop_on_signals()
     node = rclpy.create_node("body_publisher")
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_publisher(Body, "test_body", qos).publish(
         body_to_msg(parse("{WALKER}")))
-    rclpy.spin(node)
+    with until_shutdown(rclpy.get_default_context()):
+        rclpy.spin(node)
 """)
 
 
