@@ -79,8 +79,6 @@ class Workers:
         names = self.ready
         start = self.turn
         for k in range(len(names)):
-            while self.queue and self.queue[0][1].done():     # answered meanwhile by a worker it was sent to
-                self.queue.popleft()
             if not self.queue:
                 return
             name = names[(start + k) % len(names)]

@@ -11,9 +11,9 @@ heartbeats of the shared nodes are kept) and closes the bag once the run's end i
 recorded; with `--append` too, it opens the bag only once it hears that run's Run,
 which its manager publishes after reading the bag, holding what comes before: started
 with the manager, it misses nothing of a short resumed run, and the manager never finds
-the bag being appended to. It records only what is signed with the deployment key and fits the run's
-settings (the first Run of a run id; a generation of its size and bodies, once; a
-result of its lengths), so a bag holds nothing an outsider sent and reads whole. The
+the bag being appended to. It records only what is signed with the deployment key and
+fits the run's settings (the first Run of a run id; a generation of its size and bodies,
+once; a result of its lengths), so a bag holds nothing an outsider sent and reads whole. The
 bag opens with `ros2 bag`, rosbags and MCAP readers, and `vsr-bag`, `vsr-replay`,
 `vsr-analyze` and `vsr-launch --resume` read it.
 """
