@@ -118,7 +118,9 @@ def test_a_learner_gets_no_job_before_its_server_is_matched():
     dispatch, _, (j0, _, _) = dispatcher()
     join(dispatch, "a")
     assert dispatch.offers(lambda name: False) == []
+    assert dispatch.unmatched()
     assert dispatch.offers(matched) == [("a", j0)]
+    assert not dispatch.unmatched()
 
 
 def test_a_learner_that_rejected_a_job_gets_none_until_one_of_its_jobs_ends():

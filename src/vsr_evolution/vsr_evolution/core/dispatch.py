@@ -122,6 +122,10 @@ class Dispatcher:
             offers.append((name, job))
         return offers
 
+    def unmatched(self) -> bool:
+        """True if a learner joined whose action server was not matched yet (offers wait for it)."""
+        return any(name not in self.ready for name in self.held)
+
     def answered(self, name: str, job: LearningJob, accepted: bool) -> None:
         """The learner answered an offer; a job it rejected goes out again first (unless the
         learner was dropped meanwhile, which gave it back already). A job taken back

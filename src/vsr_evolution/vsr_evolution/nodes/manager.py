@@ -21,8 +21,8 @@ heartbeats and results (an unsigned result is logged and its job handed out agai
 Trust but verify: with `verify` = F, the best sample of a fraction F of the results
 (chosen by the run seed) is evaluated again by a worker before the result is accepted;
 a q that differs in any bit rejects the result, and its learner gets no more jobs.
-The node exits when the run is done, once every subscriber (the recorder) has its last
-messages.
+The node exits when the run is done, once its subscribers have acknowledged its last
+messages, or after ACK_TIMEOUT.
 """
 import argparse
 import dataclasses
@@ -70,6 +70,8 @@ from vsr_sim.workers import Workers
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
+TICK_PERIOD = 1.0            # seconds between looks at the learners heard and the replies not come
+MATCH_PERIOD = 0.05          # seconds between looks at the action servers of learners that joined
 RESULT_RETRY = 10.0          # seconds after its job ended that a result not come is asked for again
 ENDED = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
 
@@ -95,7 +97,7 @@ class Manager(Node):
         super().__init__(name, parameter_overrides=list(parameters),
                          automatically_declare_parameters_from_overrides=True)
         self.file_logger = FileLogger(super().get_logger(), log_file) if log_file else None
-        self.on_end = on_end or (lambda code: self.context.try_shutdown())
+        self.on_end = on_end or self.exit_process
         given = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
         values = settings({name: value for name, value in given.items() if name not in ROS_OWN})
         self.log = resumed or (resume_log(values["resume"], given) if values["resume"] else None)
@@ -138,7 +140,9 @@ class Manager(Node):
         self.workers = Workers(self, self.trust, None) if values["verify"] > 0 else None
         self.verified, self.learned_episodes = 0, 0      # episodes of verification, of learning here
         self.heard = Servers(self, self.trust, topics.LEARNERS, on_new=self.tick)
-        self.create_timer(0.2, self.tick)
+        self.begun = self.create_guard_condition(self.tick)    # a generation begins: its jobs go out at once
+        self.create_timer(TICK_PERIOD, self.tick)
+        self.matching = self.create_timer(MATCH_PERIOD, self.tick)   # runs while a learner's server is unmatched
         threading.Thread(target=self.evolve, daemon=True).start()
 
     # The evolution, in its own thread: it blocks in `evaluate` until a generation is learned.
@@ -156,9 +160,16 @@ class Manager(Node):
         except Exception as error:              # the run cannot go on: say why and exit non-zero
             self.get_logger().error(f"run failed: {error}")
             self.exit_code = 1
+        self.on_end(self.exit_code)
+
+    def exit_process(self, code: int) -> None:
+        """End a manager process, once its subscribers (a recorder of its own) have its last
+        messages or ACK_TIMEOUT has passed. A hosted manager does not wait: the wait holds
+        the GIL, which would stop every run of its process, and its runner waits for the
+        run's recorder itself."""
         for publisher in (self.result_pub, self.stats_pub, self.status_pub):   # the recorder waits for all three
             publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))
-        self.on_end(self.exit_code)
+        self.context.try_shutdown()
 
     def get_logger(self):
         return self.file_logger or super().get_logger()
@@ -186,6 +197,7 @@ class Manager(Node):
             self.done.clear()
             if self.dispatcher.complete():
                 self.done.set()
+        self.begun.trigger()
         self.done.wait()
         if self.failure:
             raise RuntimeError(self.failure)
@@ -232,6 +244,10 @@ class Manager(Node):
                                           f"generation {job.generation} in {OFFER_TIMEOUT:g} s; it goes out again")
             self.ask_again()
             self.hand_out()
+            if self.dispatcher.unmatched():
+                self.matching.reset()
+            else:
+                self.matching.cancel()
 
     def ask_again(self) -> None:
         """Ask again for the results of jobs whose learners ended them RESULT_RETRY ago."""
