@@ -349,16 +349,23 @@ def test_recover_keeps_every_intact_chunk_of_a_torn_file(tmp_path):
     assert [m.data for _, _, m in read_rosbags(directory)] == [f"m{i}" * 50 for i in range(20)]
 
 
-def test_flush_makes_metadata_current(tmp_path):
+def test_flush_lists_the_topics_added_since_in_metadata(tmp_path):
     writer = bag.BagWriter(tmp_path / "live")
     writer.add_topic("/chatter", "std_msgs/msg/String", [DEFAULT])
     meta = tmp_path / "live" / "metadata.yaml"
-    info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-    assert info["message_count"] == 0 and info["starting_time"] == {
+
+    def listed():
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        return info, {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    info, topics = listed()
+    assert info["message_count"] == 0 and topics == {} and info["starting_time"] == {
         "nanoseconds_since_epoch": 2**63 - 1}  # rosbag2's empty bag
     writer.write("/chatter", serialize_message(String(data="x")), 7)
     writer.flush()
-    assert yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]["message_count"] == 1
+    assert listed()[1] == {"/chatter": 1}
+    writer.add_topic("/quiet", "std_msgs/msg/String", [DEFAULT])
+    writer.flush()
+    assert set(listed()[1]) == {"/chatter", "/quiet"}
     writer.close()
     assert bag.check(tmp_path / "live").message_count == 1
 

@@ -9,7 +9,8 @@ import time
 
 import numpy as np
 import pytest
-import yaml
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from PIL import Image
 from ros_helpers import FILES, executable, output, processes_on_domain, read_mcap, read_rosbags, start
 
@@ -91,13 +92,20 @@ def test_analyze_two_runs(runs, tmp_path):
 
 
 def flushed(bag, topic):
-    """How many messages of the topic the recorder has made safe, by its metadata.yaml."""
-    try:
-        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    except FileNotFoundError:
-        return 0
-    counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"] or []}
-    return counts.get(topic, 0)
+    """How many messages of the topic the recorder has made safe: those in the intact
+    records of its mcap files, which is what a kill leaves (read with mcap's reader)."""
+    count, channels = 0, set()
+    for path in bag.glob("*.mcap"):
+        with open(path, "rb") as f:
+            try:
+                for record in StreamReader(f, validate_crcs=True).records:
+                    if isinstance(record, Channel) and record.topic == topic:
+                        channels.add(record.id)
+                    elif isinstance(record, Message) and record.channel_id in channels:
+                        count += 1
+            except Exception:             # the record being written: all before it is safe
+                pass
+    return count
 
 
 @pytest.mark.slow

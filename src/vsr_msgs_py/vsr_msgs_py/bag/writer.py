@@ -62,6 +62,7 @@ class BagWriter:
         self.custom_data = custom_data if self._replacing else {str(k): str(v) for k, v in custom_data.items()}
         self.ros_distro = ros_distro or info.get("ros_distro") or os.environ.get("ROS_DISTRO") or "jazzy"
         self._inherited = set(self._topics)  # the bag's topics, not add_topic()ed again yet
+        self._listed: set[str] | None = None  # the topics metadata.yaml lists (None: not written)
         self._current = StorageFile(replacing or f"{self.directory.name}_{len(self._files)}.mcap")
         self._files.append(self._current)
         self._path = self.directory / (self._current.path + ".recovering" * self._replacing)
@@ -127,12 +128,15 @@ class BagWriter:
         return bag_metadata(self._files, self._topics, self.custom_data, self.ros_distro)
 
     def flush(self) -> None:
-        """Make all written so far survive a kill: finish the chunk, fsync, rewrite metadata.yaml
-        (where recover() finds topics added since, which reach the mcap with the next chunk)."""
+        """Make all written so far survive a kill: finish the chunk, fsync, and rewrite
+        metadata.yaml if topics were added since (recover() finds them there: they reach the
+        mcap with the next chunk). Its counts are stale until close(); recover() counts the
+        files'."""
         self._mcap.flush()  # finishes the open chunk (if it has messages) and its index
         os.fsync(self._file.fileno())
-        if not self._replacing:
+        if not self._replacing and self._topics.keys() != self._listed:
             write_metadata(self.directory, self.metadata())
+            self._listed = set(self._topics)
 
     def close(self) -> None:
         """Write the mcap summary and footer, then the final metadata.yaml (or, replacing, put
