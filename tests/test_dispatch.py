@@ -4,7 +4,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vsr_evolution.core.dispatch import FULL_RETRY, MAX_TRIES, OFFER_TIMEOUT, Change, Dispatcher, agrees
+from vsr_evolution.core.dispatch import (
+    FULL_RETRY,
+    MAX_TRIES,
+    OFFER_TIMEOUT,
+    RESULT_RETRY,
+    Change,
+    Dispatcher,
+    agrees,
+)
 from vsr_learner.job import LearningResult
 from vsr_sim.seeding import stream
 
@@ -112,6 +120,39 @@ def test_a_result_of_a_job_taken_back_takes_it_out_of_the_jobs_to_hand_out():
     assert dispatch.wanted("a", j0)
     dispatch.accept(result(j0))                            # a learned it after all
     assert all(job != j0 for job in dispatch.todo)
+
+
+def test_a_result_not_come_after_its_job_ended_is_asked_for_again_every_result_retry():
+    dispatch, clock, (j0, j1, _) = dispatcher()
+    join(dispatch, "a")
+    dispatch.offers(matched)
+    dispatch.answered("a", j0, True, "goal 0")
+    ended = {"goal 0"}                                     # its learner ended it; goal 1 is still learning
+    assert dispatch.overdue(lambda goal: goal in ended) == []          # seen ended now
+    clock.now += RESULT_RETRY / 2
+    dispatch.offers(matched)
+    dispatch.answered("a", j1, True, "goal 1")
+    assert dispatch.overdue(lambda goal: goal in ended) == []
+    clock.now += RESULT_RETRY / 2
+    assert dispatch.overdue(lambda goal: goal in ended) == [("a", j0, "goal 0")]
+    assert dispatch.overdue(lambda goal: goal in ended) == []          # once a RESULT_RETRY
+    clock.now += RESULT_RETRY
+    assert dispatch.overdue(lambda goal: goal in ended) == [("a", j0, "goal 0")]
+    dispatch.ended("a", j0)                                # it came
+    clock.now += RESULT_RETRY
+    assert dispatch.overdue(lambda goal: True) == []       # goal 1 seen ended only now
+
+
+def test_the_results_a_dropped_learner_owed_are_not_asked_for():
+    dispatch, clock, (j0, _, _) = dispatcher()
+    join(dispatch, "a")
+    dispatch.offers(matched)
+    dispatch.answered("a", j0, True, "goal 0")
+    dispatch.overdue(lambda goal: True)
+    assert dispatch.heard(set(), set()) == [Change("a", "fell silent", 1)]
+    join(dispatch, "a")                                    # the same name, a new process
+    clock.now += RESULT_RETRY
+    assert dispatch.overdue(lambda goal: True) == []
 
 
 def test_a_learner_gets_no_job_before_its_server_is_matched():

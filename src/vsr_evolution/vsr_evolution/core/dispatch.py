@@ -3,7 +3,8 @@
 A job goes to the least loaded learner, one offer at a time each, and none to a learner
 that rejected one until one of its jobs ends or FULL_RETRY passes. An offer not answered
 in OFFER_TIMEOUT is taken back (a reply can be lost; if the learner took the job after
-all, the first result counts). A learner that falls silent, starts again or is caught
+all, the first result counts), and a result that has not come RESULT_RETRY after its
+learner ended the job is asked for again. A learner that falls silent, starts again or is caught
 with a wrong q gives its jobs back; a job that comes back unlearned goes out again,
 MAX_TRIES times at most; a result that comes twice, or for a past generation, counts
 once or not at all. The caller serialises the calls (one lock) and says what the
@@ -20,6 +21,7 @@ MAX_TRIES = 5                # times a job may come back without a result before
 FULL_RETRY = 5.0             # seconds after which a learner is offered jobs again though it rejected one
                              # and none of its jobs ended since
 OFFER_TIMEOUT = 10.0         # seconds after which an offer not answered is taken back
+RESULT_RETRY = 10.0          # seconds after its learner ended a job that a result not come is asked for again
 
 
 class Change(NamedTuple):
@@ -48,6 +50,8 @@ class Dispatcher:
         self.offered: dict = {}                # learners with an offer not answered yet (one at a time) ->
                                                # ((generation, robot), when)
         self.ready: set = set()                # learners whose action server was matched once
+        self.awaited: dict = {}                # (learner, (generation, robot)) -> [job, its goal, when the
+                                               # goal was seen ended (None: not yet)]: results to come
         self.tries: dict = {}                  # (generation, robot) -> times it came back unlearned
         self.distrusted: set = set()           # learners caught with a wrong q
 
@@ -98,6 +102,7 @@ class Dispatcher:
     def drop(self, name: str) -> int:
         """Forget a learner; its jobs not learned go out again. The number of jobs it held."""
         lost = self.held.pop(name)
+        self.awaited = {key: waiting for key, waiting in self.awaited.items() if key[0] != name}
         self.full.pop(name, None)
         self.offered.pop(name, None)
         self.ready.discard(name)
@@ -126,16 +131,18 @@ class Dispatcher:
         """True if a learner joined whose action server was not matched yet (offers wait for it)."""
         return any(name not in self.ready for name in self.held)
 
-    def answered(self, name: str, job: LearningJob, accepted: bool) -> None:
+    def answered(self, name: str, job: LearningJob, accepted: bool, goal=None) -> None:
         """The learner answered an offer; a job it rejected goes out again first (unless the
-        learner was dropped meanwhile, which gave it back already). A job taken back
-        unanswered and accepted after all is the learner's again, if it is still to go out."""
+        learner was dropped meanwhile, which gave it back already). The result of a job it
+        accepted is to come, through `goal`. A job taken back unanswered and accepted after
+        all is the learner's again, if it is still to go out."""
         key = (job.generation, job.robot)
         if self.offered.get(name, (None,))[0] == key:
             del self.offered[name]
         if name not in self.held:
             return
         if accepted:
+            self.awaited[name, key] = [job, goal, None]
             if key not in self.held[name] and any((j.generation, j.robot) == key for j in self.todo):
                 self.todo = [j for j in self.todo if (j.generation, j.robot) != key]
                 self.held[name][key] = job
@@ -147,7 +154,21 @@ class Dispatcher:
     def ended(self, name: str, job: LearningJob) -> None:
         """A job of the learner ended, with a result or not: the learner has a slot again."""
         self.held.get(name, {}).pop((job.generation, job.robot), None)
+        self.awaited.pop((name, (job.generation, job.robot)), None)
         self.full.pop(name, None)
+
+    def overdue(self, ended: Callable[[object], bool]) -> list[tuple[str, LearningJob, object]]:
+        """(learner, job, goal) of the results to ask for again: their goals were seen
+        ended (`ended(goal)`) RESULT_RETRY ago or more, or since they were last asked for."""
+        now, due = self.clock(), []
+        for (name, _), waiting in self.awaited.items():
+            job, goal, seen = waiting
+            if seen is None:
+                waiting[2] = now if ended(goal) else None
+            elif now - seen >= RESULT_RETRY:
+                waiting[2] = now
+                due.append((name, job, goal))
+        return due
 
     def wanted(self, name: str, job: LearningJob) -> bool:
         """True if a result of the learner for the job is still to be taken: the job is of this

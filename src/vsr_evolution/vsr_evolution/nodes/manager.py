@@ -15,7 +15,7 @@ silent are handed out again, and a result that comes twice counts once. A job th
 back without a result (aborted, unsigned, malformed) is handed out again, up to
 MAX_TRIES times. Replies can be lost: an offer not answered in OFFER_TIMEOUT goes out
 again, and the result of a job its learner has ended is asked for again every
-RESULT_RETRY until it comes. Everything it
+RESULT_RETRY (core.dispatch) until it comes. Everything it
 publishes and sends is signed with the deployment key, and it takes only signed
 heartbeats and results (an unsigned result is logged and its job handed out again).
 Trust but verify: with `verify` = F, the best sample of a fraction F of the results
@@ -72,7 +72,6 @@ ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy 
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 TICK_PERIOD = 1.0            # seconds between looks at the learners heard and the replies not come
 MATCH_PERIOD = 0.05          # seconds between looks at the action servers of learners that joined
-RESULT_RETRY = 10.0          # seconds after its job ended that a result not come is asked for again
 ENDED = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
 
 
@@ -128,8 +127,6 @@ class Manager(Node):
         self.status_lock = threading.Lock()       # status goes out from two threads, the newest last
         self.dispatcher = Dispatcher(self.config.seed, values["verify"])
         self.learners: dict = {}               # learner action name -> ActionClient
-        self.awaited: dict = {}                # (learner, generation, robot) -> [goal handle, job, when it
-                                               # was seen ended (None: not yet)]: results not come
         self.done = threading.Event()             # the generation is learned, or the run failed
         self.failure: str | None = None
         self.exit_code = 0
@@ -251,18 +248,10 @@ class Manager(Node):
 
     def ask_again(self) -> None:
         """Ask again for the results of jobs whose learners ended them RESULT_RETRY ago."""
-        now = time.monotonic()
-        for key, waiting in list(self.awaited.items()):
-            handle, job, seen = waiting
-            if key[0] not in self.learners:           # dropped: its jobs went to others
-                del self.awaited[key]
-            elif handle.status in ENDED and seen is None:
-                waiting[2] = now
-            elif seen is not None and now - seen >= RESULT_RETRY:
-                waiting[2] = now
-                self.get_logger().warning(f"the result of robot {job.robot} of generation {job.generation} from "
-                                          f"learner {key[0]} did not come; asked for again")
-                self.ask_result(key[0], job, handle)
+        for name, job, handle in self.dispatcher.overdue(lambda handle: handle.status in ENDED):
+            self.get_logger().warning(f"the result of robot {job.robot} of generation {job.generation} from "
+                                      f"learner {name} did not come; asked for again")
+            self.ask_result(name, job, handle)
 
     def ask_result(self, name: str, job, handle) -> None:
         handle.get_result_async().add_done_callback(lambda f, n=name, j=job: self.on_result(n, j, f))
@@ -289,9 +278,8 @@ class Manager(Node):
         handle = future.result()
         accepted = handle is not None and handle.accepted
         with self.lock:
-            self.dispatcher.answered(name, job, accepted)
+            self.dispatcher.answered(name, job, accepted, handle)
             if accepted:
-                self.awaited[name, job.generation, job.robot] = [handle, job, None]
                 self.ask_result(name, job, handle)
             self.hand_out()                              # its next offer, or another learner's
 
@@ -300,7 +288,6 @@ class Manager(Node):
             return
         answer = future.result()
         with self.lock:
-            self.awaited.pop((name, job.generation, job.robot), None)
             self.dispatcher.ended(name, job)
             if not self.dispatcher.wanted(name, job):
                 return                                   # a result that came twice, or from a liar
