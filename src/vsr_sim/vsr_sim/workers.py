@@ -9,6 +9,7 @@ import os
 import time
 import zlib
 from collections import deque
+from typing import NamedTuple
 
 from rclpy.node import Node
 from rclpy.task import Future
@@ -23,6 +24,13 @@ REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, le
 EPISODE_TIMEOUT = float(os.environ.get("VSR_TEST_EPISODE_TIMEOUT", "60"))
 
 
+class Sent(NamedTuple):
+    """The episode a worker holds: (signed request, the caller's future), when it went, its call."""
+    item: tuple
+    when: float
+    call: Future
+
+
 class Workers:
     """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
     episode from us."""
@@ -32,8 +40,7 @@ class Workers:
         self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
         self.clients: dict = {}            # service name -> client
         self.ready: list = []              # the names of those whose service was matched once
-        self.holding: dict = {}            # service name -> (request, future) or None
-        self.sent: dict = {}               # service name -> (when, call) of the episode it holds
+        self.holding: dict = {}            # service name -> the Sent episode it holds, or None
         self.queue: deque = deque()
         self.turn = zlib.crc32(node.get_name().encode())
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
@@ -48,19 +55,19 @@ class Workers:
         names, restarted = self.heard.alive(), self.heard.restarted()
         for name in set(self.clients) - (names - restarted):    # gone: its episode goes to another
             held = self.holding.pop(name)
-            if held is not None and not held[1].done():
-                self.queue.appendleft(held)
+            if held is not None and not held.item[1].done():
+                self.queue.appendleft(held.item)
             self.node.destroy_client(self.clients.pop(name))
             self.ready = [n for n in self.ready if n != name]
             self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
                                            f"its episode goes to another")
         now = time.monotonic()
         for name, held in self.holding.items():
-            if held is not None and now - self.sent[name][0] >= EPISODE_TIMEOUT:
+            if held is not None and now - held.when >= EPISODE_TIMEOUT:
                 self.holding[name] = None
-                self.clients[name].remove_pending_request(self.sent[name][1])     # a late answer is dropped
-                if not held[1].done():
-                    self.queue.appendleft(held)
+                self.clients[name].remove_pending_request(held.call)     # a late answer is dropped
+                if not held.item[1].done():
+                    self.queue.appendleft(held.item)
                 self.node.get_logger().warning(f"worker {name} did not answer an episode in {EPISODE_TIMEOUT:g} s; "
                                                f"it is sent again")
         for name in names - set(self.clients):
@@ -84,14 +91,14 @@ class Workers:
             name = names[(start + k) % len(names)]
             if self.holding[name] is None:
                 item = self.queue.popleft()
-                self.holding[name] = item
                 self.turn = start + k + 1
                 call = self.clients[name].call_async(item[0])
-                self.sent[name] = (time.monotonic(), call)
+                self.holding[name] = Sent(item, time.monotonic(), call)
                 call.add_done_callback(lambda call, n=name, i=item: self.done(n, i, call))
 
     def done(self, name: str, item, call) -> None:
-        if self.holding.get(name) is item:
+        held = self.holding.get(name)
+        if held is not None and held.item is item:
             self.holding[name] = None
         request, future = item
         response = call.result()

@@ -117,17 +117,7 @@ class Runner:
             if folder not in logs:
                 logs[folder] = open(RunFolder(folder).nodes_log, "a")
             return logs[folder]
-        pool_log = log_of(self.log_folder)
-        own_server = [children.start([executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], pool_log,
-                                     keyed=False)] if own else []
-        slots = self.settings.slots_for(self.bodies_in_flight)
-        pool = Pool(lambda command: children.start(command, pool_log),
-                    pool_commands(self.tag, self.settings.workers, self.settings.learners, slots))
-        if not self.settings.learners or not self.settings.workers:
-            reach = f"<this host's address>:{DISCOVERY_PORT}" if own else server
-            self.say(f"no {'learners' if not self.settings.learners else 'workers'} here: the run waits for those "
-                     f"of other hosts (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
-                     f"{', ROS_DISCOVERY_SERVER=' + reach if server else ''}, --key {self.key_file})")
+        pool, own_server = self._pool(children, log_of(self.log_folder), server, own)
         rclpy.init()
         node = rclpy.create_node(f"{self.name}_{self.tag}")
         trust = Trust(node, self.key)
@@ -146,15 +136,7 @@ class Runner:
         try:
             while pending or flights:
                 rclpy.spin_once(node, timeout_sec=0.1)
-                while len(flights) < self.in_flight:
-                    run = next((r for r in pending if r.ready(progress.done)), None)
-                    if run is None:
-                        break
-                    pending.remove(run)
-                    flight = self._launch(run, start, log_of)
-                    flights[flight.run_id] = flight
-                if pending and not flights:
-                    raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
+                self._take_off(pending, progress, start, log_of)
                 for flight in list(flights.values()):
                     if flight.finished(pool, self.say):
                         del flights[flight.run_id]
@@ -181,6 +163,33 @@ class Runner:
             for log in logs.values():
                 log.close()
         return code
+
+    def _pool(self, children: Children, log, server: str | None, own: bool) -> tuple[Pool, list]:
+        """Start the pool's nodes (and a discovery server of our own, in the list), logging into `log`."""
+        own_server = [children.start([executable("vsr-discovery"), "--port", str(DISCOVERY_PORT)], log,
+                                     keyed=False)] if own else []
+        slots = self.settings.slots_for(self.bodies_in_flight)
+        pool = Pool(lambda command: children.start(command, log),
+                    pool_commands(self.tag, self.settings.workers, self.settings.learners, slots))
+        if not self.settings.learners or not self.settings.workers:
+            reach = f"<this host's address>:{DISCOVERY_PORT}" if own else server
+            self.say(f"no {'learners' if not self.settings.learners else 'workers'} here: the run waits for those "
+                     f"of other hosts (ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}"
+                     f"{', ROS_DISCOVERY_SERVER=' + reach if server else ''}, --key {self.key_file})")
+        return pool, own_server
+
+    def _take_off(self, pending: list[Scheduled], progress: Progress, start, log_of) -> None:
+        """Start pending runs that are ready while fewer than `in_flight` fly; Failed if none
+        flies and the pending ones wait for runs that are not finished."""
+        while len(progress.flights) < self.in_flight:
+            run = next((r for r in pending if r.ready(progress.done)), None)
+            if run is None:
+                break
+            pending.remove(run)
+            flight = self._launch(run, start, log_of)
+            progress.flights[flight.run_id] = flight
+        if pending and not progress.flights:
+            raise Failed(f"{pending[0].folder.path} waits for runs that are not finished")
 
     def _launch(self, run: Scheduled, start: Callable[..., Flight | HostedFlight], log_of) -> Flight | HostedFlight:
         """Start a run's flight with `start` (Flight.start or HostedFlight.start, bound to what it starts on)."""
