@@ -96,3 +96,20 @@ def test_episode_rejects_bad_input_by_name():
         run_episode(np.ones((5, 5), int), np.full(301, 0.5), task)
     with pytest.raises(ValueError, match="length 301"):
         run_episode(WALKER, np.full(321, 0.5), task)
+
+
+# With the random brain of seed 7 this body folds onto itself: Simple reports it unstable
+# after 181 steps (tests/test_simulator.py's UNSTABLE case).
+FOLDING = np.array([[2, 0, 0, 0, 0], [3, 4, 2, 3, 0], [2, 3, 1, 4, 0], [4, 0, 4, 0, 0], [3, 0, 0, 0, 0]])
+
+
+def test_an_episode_ends_at_instability_unless_it_goes_on_and_recovers():
+    task = make_task("simple")
+    theta = np.random.default_rng(7).random(task.parameter_count)
+    arena = Arena(FOLDING, task)
+    q = arena.run(theta)
+    assert arena.unstable == [181]
+    q_on = arena.run(theta, go_on=True)
+    assert arena.unstable[0] == 181 and len(arena.unstable) < 500 - 181    # a later call succeeded
+    assert np.isfinite(q_on) and q_on != q
+    assert arena.run(theta) == q and arena.unstable == [181]               # the default rule, as before

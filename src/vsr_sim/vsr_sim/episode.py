@@ -3,9 +3,11 @@
 An Arena holds one body in one task's world and reuses its simulator (reset between
 episodes) for the 50 episodes of a learning run; a reset gives the same physics as a
 new simulator. An episode is 500 `sim.step()` calls with a new action every 5 steps,
-the first from the state at reset. If the simulator reports the robot unstable (it
-stops advancing time), the episode ends there and q is measured at that moment: a
-valid body always gets a finite q, a body that cannot move gets about 0.
+the first from the state at reset. If the simulator reports the robot unstable (that
+call does not advance time), the episode ends there and q is measured at that moment: a
+valid body always gets a finite q, a body that cannot move gets about 0. With `go_on`
+(the authors' code) it makes all 500 calls whatever the simulator reports; a later call
+can succeed again.
 """
 from importlib import resources
 
@@ -50,6 +52,7 @@ class Arena:
         self.sim = EvoSim(evo_world)
         self.observer = Observer(self.body, task.n_inputs, task.distance_inputs)
         self.package = "package" if task.has_package else None
+        self.unstable: list[int] = []        # the steps of the last episode that reported instability
         actuators = np.flatnonzero(np.isin(self.body, ACTUATORS))
         if self.sim.object_pos_at_time(0, "robot").shape[1] != self.observer.n_points or \
                 not np.array_equal(self.sim.get_actuator_indices("robot").ravel(), actuators):
@@ -59,12 +62,14 @@ class Arena:
     def _positions(self, name: str | None) -> np.ndarray | None:
         return None if name is None else self.sim.object_pos_at_time(self.sim.get_time(), name)
 
-    def run(self, parameters, trace: list | None = None) -> float:
+    def run(self, parameters, trace: list | None = None, go_on: bool = False) -> float:
         """q of one episode; with a list as `trace`, appends (robot, package) point-mass
-        positions after the reset and after every step, for rendering."""
+        positions after the reset and after every step, for rendering; with `go_on`, it
+        does not end at a step that reports instability."""
         brain = Brain(parameters, self.task.n_inputs)
         sim = self.sim
         sim.reset()
+        self.unstable = []
         robot_start, package_start = self._positions("robot"), self._positions(self.package)
         if trace is not None:
             trace.append((robot_start, package_start))
@@ -76,7 +81,9 @@ class Arena:
                                                     self._positions(self.package), step)
                 sim.set_action("robot", brain.act(observation))
             if sim.step():
-                break
+                self.unstable.append(step)
+                if not go_on:
+                    break
             if trace is not None:
                 trace.append((self._positions("robot"), self._positions(self.package)))
         return quality(robot_start, self._positions("robot"), package_start, self._positions(self.package))
