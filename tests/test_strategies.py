@@ -62,6 +62,16 @@ def test_similar_one_and_many_rank_by_dissimilarity():
     assert np.array_equal(samples, [best_sample(i) for i in chosen])
 
 
+def test_a_tie_in_dissimilarity_goes_to_the_fitter_teacher():
+    # Robots 0, 4 and 8 all at dissimilarity 1, fittest the higher index; the others farther.
+    fitness = {0: 30, 4: 31, 8: 32}
+    tied = [teacher(i, fitness.get(i, ORDER[i]), 1 if i in fitness else 2 + i % 9) for i in range(11)]
+    chosen, _ = choose("similar-many", tied, BASE, parent=None, rng=np.random.default_rng(0))
+    assert chosen[:3] == [8, 4, 0]
+    chosen, samples = choose("similar-one", tied, BASE, parent=None, rng=np.random.default_rng(0))
+    assert chosen == [8] and np.array_equal(samples[0], tied[8].X[9])
+
+
 def test_random_strategies_follow_the_generator():
     picks = set()
     for seed in range(20):

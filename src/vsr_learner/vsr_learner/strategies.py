@@ -2,7 +2,9 @@
 
 A strategy picks teachers among the learned robots of the previous generation and
 takes parameter vectors from their samples; the learner re-evaluates them on its own
-body. Rankings break ties by the lower index (stable sorts), so a choice is exact.
+body. Similar-* breaks ties in dissimilarity by fitness, best first, as the authors'
+code does (it ranks a population sorted by fitness); other ties go to the lower index
+(stable sorts), so a choice is exact.
 A vector is never taken twice (siblings often share an inherited best sample, and a
 repeated point would make the GP's kernel matrix singular): the next best stands in.
 """
@@ -61,7 +63,8 @@ def choose(strategy: str, teachers: list[Teacher], body: np.ndarray, parent: int
         chosen = [teachers[i] for i in np.argsort(-fitness, kind="stable")]
     elif strategy.startswith("similar"):
         distance = np.array([dissimilarity(body, t.body) for t in teachers])
-        chosen = [teachers[i] for i in np.argsort(distance, kind="stable")]
+        fitness = np.array([t.fitness for t in teachers])
+        chosen = [teachers[i] for i in np.lexsort((-fitness, distance))]
     else:
         chosen = [teachers[i] for i in rng.permutation(len(teachers))]
     chosen = chosen[:n_0] if strategy.endswith("-many") else chosen[:1]
