@@ -94,8 +94,9 @@ def test_analyze_two_runs(runs, tmp_path):
 def flushed(bag, topic):
     """How many messages of the topic the recorder has made safe: those in the intact
     records of its mcap files, which is what a kill leaves (read with mcap's reader)."""
-    count, channels = 0, set()
+    count = 0
     for path in bag.glob("*.mcap"):
+        channels = set()                  # channel ids are the file's own
         with open(path, "rb") as f:
             try:
                 for record in StreamReader(f, validate_crcs=True).records:

@@ -134,15 +134,16 @@ class Dispatcher:
     def answered(self, name: str, job: LearningJob, accepted: bool, goal=None) -> None:
         """The learner answered an offer; a job it rejected goes out again first (unless the
         learner was dropped meanwhile, which gave it back already). The result of a job it
-        accepted is to come, through `goal`. A job taken back unanswered and accepted after
-        all is the learner's again, if it is still to go out."""
+        accepted is to come, through `goal` (None: not awaited). A job taken back unanswered
+        and accepted after all is the learner's again, if it is still to go out."""
         key = (job.generation, job.robot)
         if self.offered.get(name, (None,))[0] == key:
             del self.offered[name]
         if name not in self.held:
             return
         if accepted:
-            self.awaited[name, key] = [job, goal, None]
+            if goal is not None:
+                self.awaited[name, key] = [job, goal, None]
             if key not in self.held[name] and any((j.generation, j.robot) == key for j in self.todo):
                 self.todo = [j for j in self.todo if (j.generation, j.robot) != key]
                 self.held[name][key] = job
@@ -158,8 +159,9 @@ class Dispatcher:
         self.full.pop(name, None)
 
     def overdue(self, ended: Callable[[object], bool]) -> list[tuple[str, LearningJob, object]]:
-        """(learner, job, goal) of the results to ask for again: their goals were seen
-        ended (`ended(goal)`) RESULT_RETRY ago or more, or since they were last asked for."""
+        """(learner, job, goal) of the results to ask for again, now: those not come
+        RESULT_RETRY after their goal was first seen ended (`ended(goal)`), or after they
+        were last asked for again. Each look notes the goals newly seen ended."""
         now, due = self.clock(), []
         for (name, _), waiting in self.awaited.items():
             job, goal, seen = waiting

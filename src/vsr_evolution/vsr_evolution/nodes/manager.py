@@ -21,8 +21,9 @@ heartbeats and results (an unsigned result is logged and its job handed out agai
 Trust but verify: with `verify` = F, the best sample of a fraction F of the results
 (chosen by the run seed) is evaluated again by a worker before the result is accepted;
 a q that differs in any bit rejects the result, and its learner gets no more jobs.
-The node exits when the run is done, once its subscribers have acknowledged its last
-messages, or after ACK_TIMEOUT.
+A manager process exits when the run is done, once its subscribers have acknowledged
+its last messages (ACK_TIMEOUT at most for each of its three last publishers); a hosted
+one ends its run at once.
 """
 import argparse
 import dataclasses
@@ -71,7 +72,7 @@ from vsr_sim.workers import Workers
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 TICK_PERIOD = 1.0            # seconds between looks at the learners heard and the replies not come
-MATCH_PERIOD = 0.05          # seconds between looks at the action servers of learners that joined
+MATCH_PERIOD = 0.2           # seconds between looks at the action servers of learners that joined
 ENDED = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
 
 
@@ -290,7 +291,8 @@ class Manager(Node):
         with self.lock:
             self.dispatcher.ended(name, job)
             if not self.dispatcher.wanted(name, job):
-                return                                   # a result that came twice, or from a liar
+                self.hand_out()                          # a result that came twice, or from a liar: its
+                return                                   # learner has a slot again
             msg = answer.result.result if answer is not None else None
             try:
                 if msg is None or not msg.samples:

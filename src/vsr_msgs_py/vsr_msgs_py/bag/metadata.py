@@ -67,8 +67,8 @@ def type_hash(type_name: str) -> str:
 
 
 def to_yaml(node) -> str:
-    """safe_dump's YAML (any valid YAML reads in rosbag2's yaml-cpp), by libyaml if there:
-    3x faster, and flush() rewrites metadata.yaml each time."""
+    """safe_dump's YAML (any valid YAML reads in rosbag2's yaml-cpp), by libyaml's emitter
+    if there (3x faster)."""
     return yaml.dump(node, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False)
 
 
