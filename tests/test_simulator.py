@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from vsr_evolution.core.genotype import random_body
-from vsr_sim.body import ACTUATORS, EMPTY
+from vsr_sim.body import ACTUATORS, EMPTY, has_diagonal_contact
 from vsr_sim.tasks import TASKS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,13 +47,6 @@ def has_hole(body: np.ndarray) -> bool:
         if np.array_equal(grown, reached):
             return bool((outside & ~reached).any())
         reached = grown
-
-
-def has_diagonal_contact(body: np.ndarray) -> bool:
-    """Two voxels that meet only at a corner (both other cells of their 2 x 2 empty)."""
-    f = body != EMPTY
-    return bool(((f[:-1, :-1] & f[1:, 1:] & ~f[:-1, 1:] & ~f[1:, :-1]) |
-                 (f[:-1, 1:] & f[1:, :-1] & ~f[:-1, :-1] & ~f[1:, 1:])).any())
 
 
 def cases() -> list[dict]:

@@ -58,6 +58,14 @@ def validate(body) -> np.ndarray:
     return np.asarray(body).astype(np.int64)
 
 
+def has_diagonal_contact(body: np.ndarray) -> bool:
+    """True if two voxels meet only at a corner (both other cells of their 2 x 2 empty): the
+    bodies whose point masses the authors' code numbers wrongly (docs/method.md)."""
+    f = np.asarray(body) != EMPTY
+    return bool(((f[:-1, :-1] & f[1:, 1:] & ~f[:-1, 1:] & ~f[1:, :-1]) |
+                 (f[:-1, 1:] & f[1:, :-1] & ~f[:-1, :-1] & ~f[1:, 1:])).any())
+
+
 def centre_of_mass(body: np.ndarray) -> np.ndarray:
     """Mean (row, column) of the filled cells."""
     return np.argwhere(body != EMPTY).mean(axis=0)
