@@ -48,7 +48,7 @@ def identical(out: Path, runs: int) -> bool:
     return all(filecmp.cmp(out / "0" / f, out / str(i) / f, shallow=False) for f in FILES for i in range(1, runs))
 
 
-def started(modules: list[str], node: bool) -> float:
+def start_up_seconds(modules: list[str], node: bool) -> float:
     """Wall seconds until processes started at once, each importing one of `modules` (and
     with `node` making an rclpy node), have all ended."""
     code = "import importlib, sys; importlib.import_module(sys.argv[1])"
@@ -79,8 +79,8 @@ def main() -> None:
         same = identical(out, len(ORDER))
     system_start, pool_start = [], []
     for _ in range(3):
-        system_start.append(started(SYSTEM_MODULES + ["vsr_sim.worker_node"] * options.workers, node=True))
-        pool_start.append(started(POOL_MODULES + ["vsr_learner.job"] * options.workers, node=False))
+        system_start.append(start_up_seconds(SYSTEM_MODULES + ["vsr_sim.worker_node"] * options.workers, node=True))
+        pool_start.append(start_up_seconds(POOL_MODULES + ["vsr_learner.job"] * options.workers, node=False))
     system, pool = statistics.median(times["system"]), statistics.median(times["pool"])
     extra = statistics.median(system_start) - statistics.median(pool_start)
     print(f"{episodes} episodes a run, W = {options.workers}, median of 3: system {system:.1f} s "

@@ -308,7 +308,7 @@ def test_sigkilled_writer_is_recovered(tmp_path):
     directory = tmp_path / "killed"
     kill_writer(tmp_path, directory, "new")
 
-    # metadata.yaml was rewritten by flush, but the mcap has no summary yet
+    # flush rewrote metadata.yaml (its topics were added since), but the mcap has no summary yet
     assert yaml.safe_load((directory / "metadata.yaml").read_text())[
         "rosbag2_bagfile_information"]["message_count"] == 5
     with pytest.raises(ValueError, match="truncated.*vsr-bag recover"):
