@@ -37,7 +37,16 @@ def fake_workers(names: list[str]) -> None:
     from vsr_msgs_py.spin import stop_on_signals
     from vsr_sim import worker_node
 
-    worker_node.run_episode = lambda body, parameters, task: float(parameters.mean())
+    class Arena:                    # an episode that costs nothing: only the messaging is timed
+        unstable = []
+
+        def __init__(self, body, task):
+            pass
+
+        def run(self, parameters):
+            return float(parameters.mean())
+
+    worker_node.Arena = Arena
 
     class Worker(worker_node.Worker):
         def on_evaluate(self, request, response):

@@ -1,5 +1,6 @@
 """The sample-archive node in its own process: it stores what the topics carry and
 answers teacher requests exactly as the core does; bad input never stops it."""
+import itertools
 import math
 import time
 
@@ -11,7 +12,7 @@ from ros_helpers import call, executable, key, output, signed, start, stop
 from vsr_evolution.core.genotype import random_body
 from vsr_learner.archive import Archive
 from vsr_learner.job import LearningResult
-from vsr_learner.strategies import SOCIAL, Teacher
+from vsr_learner.strategies import SIMILAR_TIES, SOCIAL, Teacher
 from vsr_msgs.msg import Generation, LearningResult as ResultMsg, Run
 from vsr_msgs.srv import ArchiveStatus, GetTeachers
 from vsr_msgs_py import topics
@@ -19,12 +20,13 @@ from vsr_msgs_py.convert import body_to_msg, result_to_msg
 
 SIZE, SEED, RUN = 6, 4, "run-a"
 RNG = np.random.default_rng(0)
-BODIES = [random_body(RNG) for _ in range(SIZE)]
-RESULTS = [LearningResult(0, i, RNG.random((10, 301)), RNG.normal(size=10)) for i in range(SIZE)]
+BODIES = [random_body(RNG) for _ in range(SIZE - 1)]
+BODIES.append(BODIES[0])              # robots 0 and 5 tie for Similar-*: the fitter (5), or the lower index
+RESULTS = [LearningResult(0, i, RNG.random((10, 301)), RNG.normal(5.0 * (i == SIZE - 1), size=10)) for i in range(SIZE)]
 
 
-def teachers_request(strategy, generation=1, robot=2, body=None, parent=3, run=RUN, n_0=8):
-    req = GetTeachers.Request(run=run)
+def teachers_request(strategy, generation=1, robot=2, body=None, parent=3, run=RUN, n_0=8, similar_ties="fitness"):
+    req = GetTeachers.Request(run=run, similar_ties=similar_ties)
     req.seed, req.generation, req.robot, req.strategy = SEED, generation, robot, strategy
     req.body, req.parent, req.n_0 = body or body_to_msg(BODIES[0]), parent, n_0
     return signed(req)
@@ -102,14 +104,16 @@ def test_archive_node(ros_context, executor):
         reference.open_generation(0, SIZE)
         for body, result in zip(BODIES, RESULTS):
             reference.add(0, Teacher(result.robot, body, result.X, result.q))
-        for strategy in SOCIAL:
-            request = teachers_request(strategy)
+        for strategy, ties in itertools.product(SOCIAL, SIMILAR_TIES):
+            request = teachers_request(strategy, similar_ties=ties)
             answer = call(executor, get_teachers, request)
             assert answer.success and key().verify(answer, request), answer.message
-            teachers, samples = reference.initial_samples(SEED, strategy, 1, 2, BODIES[0], 3, 8)
+            teachers, samples = reference.initial_samples(SEED, strategy, 1, 2, BODIES[0], 3, 8, similar_ties=ties)
             assert list(answer.teachers) == teachers
             assert np.array_equal([s.parameters for s in answer.samples], np.array(samples))
             assert all(math.isnan(s.q) for s in answer.samples)
+            if strategy == "similar-one":
+                assert teachers == [5 if ties == "fitness" else 0]
 
         broken = body_to_msg(np.zeros((5, 5), int))
         for req, problem, retry in [
@@ -121,6 +125,8 @@ def test_archive_node(ros_context, executor):
                 (teachers_request("parent", parent=17), "parent 17", False),
                 (teachers_request("similar-one", body=broken), "empty", False),
                 (teachers_request("best-one", n_0=0), "n_0 = 0", False),
+                (teachers_request("similar-one", similar_ties="nearest"),
+                 "similar_ties must be one of fitness, index, got 'nearest'", False),
                 (GetTeachers.Request(run=RUN, generation=1, strategy="best-one", n_0=8), "not signed", False)]:
             answer = call(executor, get_teachers, req)
             assert not answer.success and problem in answer.message and answer.retry == retry, answer.message

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from vsr_evolution.core.genotype import diversity, mutate, random_body
+from vsr_evolution.core.genotype import diversity, mutate, mutate_voxels, random_body
 from vsr_sim import body as vbody
 
 WALKER = vbody.parse("00000/33333/30003/30003/40004")
@@ -55,6 +55,30 @@ def test_random_bodies_have_10_to_20_voxels_and_are_valid():
         assert vbody.problem(body) is None
         sizes.add(int(np.count_nonzero(body)))
     assert sizes == set(range(10, 21))
+
+
+def test_the_authors_random_body_grows_from_an_actuator_voxel():
+    for seed in range(200):
+        body = random_body(np.random.default_rng(seed), from_actuator=True)
+        draws = np.random.default_rng(seed)
+        size, kind, cell = draws.integers(10, 21), draws.integers(3, 5), draws.integers(25)   # as random_body draws
+        assert vbody.problem(body) is None and body.flat[cell] == kind and 10 <= size <= 20
+
+
+def test_the_authors_mutation_adds_changes_or_deletes_one_to_three_voxels():
+    rng = np.random.default_rng(3)
+    body = random_body(rng)
+    kinds = set()
+    for i in range(3000):
+        child = mutate_voxels(body, rng)
+        assert vbody.problem(child) is None and 5 <= np.count_nonzero(child) <= 25
+        grown = int(np.count_nonzero(child)) - int(np.count_nonzero(body))
+        changed = int(np.count_nonzero((child != body) & (child != 0) & (body != 0)))
+        kinds.add(("add", grown) if grown > 0 else ("delete", -grown) if grown < 0 else ("change", changed))
+        assert grown == 0 or changed == 0                        # one kind a mutation
+        body = child if i % 50 else random_body(rng)
+    expected = {(kind, n) for kind in ("add", "change", "delete") for n in (1, 2, 3)}
+    assert expected <= kinds <= expected | {("change", 0)}       # a voxel changed twice can come back
 
 
 def test_ten_thousand_mutations_never_give_an_invalid_body():

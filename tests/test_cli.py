@@ -30,8 +30,8 @@ def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
         outputs.append([(tmp_path / name / f).read_bytes() for f in ("generations.csv", "result.json")])
     assert outputs[0] == outputs[1]
     lines = outputs[0][0].decode().splitlines()
-    assert lines[0] == "generation,best_q,median_q,diversity,episodes" and len(lines) == 3
-    assert lines[2].endswith(",18")
+    assert lines[0] == "generation,best_q,median_q,diversity,episodes,unstable" and len(lines) == 3
+    assert lines[2].split(",")[4] == "18"                 # episodes so far
     assert "host" in (tmp_path / "a" / "run.log").read_text()
 
 

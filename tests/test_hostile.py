@@ -24,7 +24,7 @@ from vsr_evolution.deploy.flight import manager_arguments
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob
 from vsr_msgs.action import Learn
-from vsr_msgs.msg import Generation, Heartbeat, LearningResult, Run, RunStatus, Task
+from vsr_msgs.msg import Generation, Heartbeat, LearningResult, Run, RunStatus, Task, UnstableEpisodes
 from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import body_to_msg, job_to_msg, samples_to_msgs
@@ -61,7 +61,8 @@ def calls(node, run_id: str) -> list:
     return [(teachers, GetTeachers.Request(run=run_id, generation=1, strategy="best-one", body=body, n_0=0)),
             (teachers, GetTeachers.Request(run="a-run-nobody-knows", generation=1, strategy="best-one", body=body,
                                            n_0=2)),
-            (worker, EvaluateEpisode.Request(body=body, task=Task(name="steps"), parameters=[math.nan] * 301)),
+            (worker, EvaluateEpisode.Request(body=body, parameters=[math.nan] * 301,
+                                             task=Task(name="steps", on_instability="go-on", voxel_area="shoelace"))),
             (goals, Learn.Impl.SendGoalService.Request(goal=Learn.Goal(job=job))),
             (cancel, CancelGoal.Request())]
 
@@ -253,7 +254,8 @@ def test_a_learner_that_lies_is_caught_and_its_jobs_learned_again(reference, tmp
         goal_handle.succeed()
         return Learn.Result(result=signed(LearningResult(
             run=job.run, generation=job.generation, robot=job.robot,
-            samples=samples_to_msgs(rng.random((job.n_final, 301)), [100.0] * job.n_final))))
+            samples=samples_to_msgs(rng.random((job.n_final, 301)), [100.0] * job.n_final))),
+            unstable=signed(UnstableEpisodes(run=job.run, generation=job.generation, robot=job.robot)))
 
     ActionServer(node, Learn, "/liar/learn", execute_callback=lie, **topics.ACTION_QOS)
     send_heartbeats(node, Trust(node, key()), topics.LEARNERS, "/liar/learn", lambda: 0)

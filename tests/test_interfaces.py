@@ -8,6 +8,7 @@ import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ros_helpers import call, executable, key, output, signed, start, stop
+from test_tasks import FOLDING
 
 from vsr_evolution.core.run import RunConfig
 from vsr_learner.job import LearningResult
@@ -92,6 +93,11 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         node.create_subscription(Heartbeat, topics.WORKERS, lambda beat: loads.append(beat.load), topics.HEARTBEAT_QOS)
         answer = call(executor, client, good)
         assert answer.success and answer.message == "" and answer.q == expected and key().verify(answer, good)
+        assert not answer.unstable
+        folding = make_task("simple")                       # tests/test_tasks.py: unstable at step 181
+        theta = np.random.default_rng(7).random(folding.parameter_count)
+        answer = call(executor, client, request(body_to_msg(FOLDING), task_to_msg(folding), theta.tolist()))
+        assert answer.success and answer.unstable and answer.q == run_episode(FOLDING, theta, folding)
         for _ in range(20):               # beats come once a second, and an episode lasts about one
             if 1 in loads:
                 break
@@ -101,12 +107,15 @@ def test_worker_evaluates_real_episodes_and_survives_bad_requests(ros_context, e
         tampered = request(body_to_msg(body), task_to_msg(catch), x.tolist())
         tampered.parameters[0] = 0.5
         unsigned = EvaluateEpisode.Request(body=body_to_msg(body), task=task_to_msg(catch), parameters=x.tolist())
+        halting = task_to_msg(catch)
+        halting.on_instability = "halt"
         bad_body = body_to_msg(body)
         bad_body.voxels[5:10] = 0                          # cuts the body in two
         for req, problem in [
             (request(bad_body, task_to_msg(catch), x.tolist()), "not 4-connected"),
             (request(body_to_msg(body), Task(name="swim"), x.tolist()), "unknown task"),
             (request(body_to_msg(body), Task(name="catch", catch_offset_x=9), x.tolist()), "catch offset"),
+            (request(body_to_msg(body), halting, x.tolist()), "on_instability must be one of go-on, stop, got 'halt'"),
             (request(body_to_msg(body), task_to_msg(catch), x[:300].tolist()), "length 321"),
             (request(body_to_msg(body), task_to_msg(catch), [math.nan] * 321), "NaN"),
             (tampered, "not signed"),

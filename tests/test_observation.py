@@ -5,7 +5,7 @@ import pytest
 from vsr_evolution.core.genotype import random_body
 from vsr_sim import body as vbody
 from vsr_sim.episode import Arena
-from vsr_sim.observation import corner_points
+from vsr_sim.observation import Observer, corner_points
 from vsr_sim.tasks import make_task
 
 # Cells (0, 1) and (1, 2) meet only at a corner, with (0, 2) and (1, 1) empty.
@@ -79,3 +79,15 @@ def test_velocities_are_corner_means_and_package_distance_is_nearest_per_axis():
         assert rows[i, 27] == pytest.approx(min(dx, key=abs))
         assert rows[i, 28] == pytest.approx(min(dy, key=abs))
     assert rows.shape == (4, 30) and np.all(rows[:, -1] == t % 25)
+
+
+def test_the_voxel_area_is_the_shoelace_area_or_the_authors_edges():
+    body = vbody.parse("00000/00000/00000/00000/30000")
+    shoelace, edges = (Observer(body, 28, False, area) for area in ("shoelace", "edges"))
+    # One voxel's corners TL, TR, BL, BR (points 0..3): a parallelogram of edges (2, 1) and (1, -1), area 3.
+    pos = np.array([[0.0, 2.0, 1.0, 3.0], [1.0, 2.0, 0.0, 1.0]])
+    vel = np.zeros((2, 4))
+    assert shoelace.observe(pos, vel, None, 0)[0, 12] == pytest.approx(3.0)
+    assert edges.observe(pos, vel, None, 0)[0, 12] == pytest.approx(np.hypot(2, 1) * np.hypot(1, -1))
+    square = np.array([[0.0, 1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 0.0]])
+    assert shoelace.observe(square, vel, None, 0)[0, 12] == edges.observe(square, vel, None, 0)[0, 12] == 1.0

@@ -1,10 +1,12 @@
 """The evolution loop (SPEC.md, Evolution) with a stand-in for learning, and determinism
 of the real thing: the same seed gives the same run in any order and any process."""
 import multiprocessing
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from vsr_evolution.core.genotype import mutate, mutate_voxels
 from vsr_evolution.core.run import RunConfig, evolve
 from vsr_learner.job import LearningResult, run_job
 from vsr_learner.strategies import Teacher, choose
@@ -60,6 +62,33 @@ def test_offspring_are_tournament_winners_mutated():
         assert 1 <= np.count_nonzero(child.body != parents[parent].body) <= 3
         # A winner of 4 distinct contestants is never among the 3 worst.
         assert parent not in ranked[-3:]
+
+
+def test_the_authors_profile_row_by_row():
+    """Generation 0 from one random sample, tournaments with replacement, the voxel-changing
+    mutation and the edges' voxel area; the paper profile keeps n0, distinct contestants,
+    the cell-changing mutation and the shoelace area."""
+    paper = RunConfig(task="simple", strategy="parent", pop=32, gens=2, evals=10, n0=4, tournament=32, seed=3)
+    runs = {}
+    for config in (paper, replace(paper, profile="authors")):
+        learning = FakeLearning()
+        evolve(config, learning)
+        runs[config.profile] = learning.generations
+    for profile, (first, area) in {"paper": (4, "shoelace"), "authors": (1, "edges")}.items():
+        zero, one = runs[profile]
+        assert {j.settings.n_0 for j in zero} == {first} and {j.settings.n_0 for j in one} == {4}
+        assert {j.task.voxel_area for j in zero + one} == {area}
+    fitness = {profile: {r.robot: r.fitness for r in FakeLearning()(runs[profile][0])} for profile in runs}
+    parents = {profile: [child.teachers[0] for child in runs[profile][1]] for profile in runs}
+    assert set(parents["paper"]) == {max(fitness["paper"], key=fitness["paper"].get)}   # all 32 contest
+    assert len(set(parents["authors"])) > 1                                            # 32 draws, some twice
+    for profile, mutation in (("paper", mutate), ("authors", mutate_voxels)):
+        for child in runs[profile][1]:           # the same draws as _offspring's, then the profile's mutation
+            rng = stream(3, 1, child.robot, "offspring")
+            rng.choice(32, size=32, replace=profile == "authors")
+            assert np.array_equal(child.body, mutation(runs[profile][0][child.teachers[0]].body, rng))
+    with pytest.raises(ValueError, match="unknown profile 'gecco'; choose one of paper, authors"):
+        replace(paper, profile="gecco")
 
 
 def test_individual_learning_starts_from_an_inherited_theta():

@@ -70,6 +70,11 @@ def test_a_tie_in_dissimilarity_goes_to_the_fitter_teacher():
     assert chosen[:3] == [8, 4, 0]
     chosen, samples = choose("similar-one", tied, BASE, parent=None, rng=np.random.default_rng(0))
     assert chosen == [8] and np.array_equal(samples[0], tied[8].X[9])
+    # The rule of runs recorded before 2026-12-20: the lower index.
+    chosen, _ = choose("similar-many", tied, BASE, parent=None, rng=np.random.default_rng(0), similar_ties="index")
+    assert chosen[:3] == [0, 4, 8]
+    with pytest.raises(ValueError, match="similar_ties must be one of fitness, index, got 'first'"):
+        choose("similar-one", tied, BASE, parent=None, rng=np.random.default_rng(0), similar_ties="first")
 
 
 def test_random_strategies_follow_the_generator():

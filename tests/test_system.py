@@ -14,7 +14,7 @@ from ros_helpers import ARGS, CONFIG, FILES, executable, key, output, signed, st
 
 from vsr_evolution.deploy.flight import manager_arguments
 from vsr_msgs.action import Learn
-from vsr_msgs.msg import LearningResult, RunStatus
+from vsr_msgs.msg import LearningResult, RunStatus, UnstableEpisodes
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import samples_to_msgs
 from vsr_msgs_py.heartbeats import send_heartbeats
@@ -90,7 +90,8 @@ def test_a_full_learner_gets_no_offer_until_one_of_its_jobs_ends(tmp_path, ros_c
         goal_handle.succeed()
         return Learn.Result(result=signed(LearningResult(
             run=job.run, generation=job.generation, robot=job.robot,
-            samples=samples_to_msgs(rng.random((job.n_final, 301)), rng.random(job.n_final)))))
+            samples=samples_to_msgs(rng.random((job.n_final, 301)), rng.random(job.n_final)))),
+            unstable=signed(UnstableEpisodes(run=job.run, generation=job.generation, robot=job.robot)))
 
     ActionServer(node, Learn, "/one_slot/learn", execute_callback=learn, goal_callback=on_goal,
                  **topics.ACTION_QOS)

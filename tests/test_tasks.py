@@ -103,13 +103,15 @@ def test_episode_rejects_bad_input_by_name():
 FOLDING = np.array([[2, 0, 0, 0, 0], [3, 4, 2, 3, 0], [2, 3, 1, 4, 0], [4, 0, 4, 0, 0], [3, 0, 0, 0, 0]])
 
 
-def test_an_episode_ends_at_instability_unless_it_goes_on_and_recovers():
-    task = make_task("simple")
-    theta = np.random.default_rng(7).random(task.parameter_count)
-    arena = Arena(FOLDING, task)
-    q = arena.run(theta)
-    assert arena.unstable == [181]
-    q_on = arena.run(theta, go_on=True)
-    assert arena.unstable[0] == 181 and len(arena.unstable) < 500 - 181    # a later call succeeded
+def test_an_episode_goes_on_past_instability_and_recovers_unless_its_rule_stops_it():
+    going_on = Arena(FOLDING, make_task("simple"))
+    theta = np.random.default_rng(7).random(going_on.task.parameter_count)
+    q_on = going_on.run(theta)
+    assert going_on.unstable[0] == 181 and len(going_on.unstable) < 500 - 181    # a later call succeeded
+    stopping = Arena(FOLDING, make_task("simple", on_instability="stop"))
+    q = stopping.run(theta)
+    assert stopping.unstable == [181]
     assert np.isfinite(q_on) and q_on != q
-    assert arena.run(theta) == q and arena.unstable == [181]               # the default rule, as before
+    assert stopping.run(theta) == q and going_on.run(theta) == q_on            # a reset gives the same again
+    with pytest.raises(ValueError, match="on_instability must be one of go-on, stop, got 'halt'"):
+        make_task("simple", on_instability="halt")

@@ -2,9 +2,9 @@
 
 N random bodies and N mutants (of other random bodies), each with a uniformly random
 brain, on the four tasks in turn (Catch at a random offset), every one drawn from its
-own stream of one seed. Each episode runs as ours does (it ends at the first step the
-simulator reports unstable) and, if that happened, again as the authors' code does (all
-500 calls: a later call can succeed again). Prints how often instability is reported,
+own stream of one seed. Each episode runs by the rule "stop" (it ends at the first step
+the simulator reports unstable) and, if that happened, again by "go-on", the authors'
+code's (all 500 calls: a later call can succeed again). Prints how often instability is reported,
 how often a later call succeeds, and the q of both rules for those episodes against the
 q of the stable ones: if going on rewards blow-ups, its q lies far outside theirs.
 
@@ -12,6 +12,7 @@ q of the stable ones: if going on rewards blow-ups, its q lies far outside their
 """
 import argparse
 import os
+from dataclasses import replace
 from multiprocessing import Pool
 
 import numpy as np
@@ -23,19 +24,20 @@ from vsr_sim.tasks import STEPS, TASKS, make_task
 
 
 def episode(args: tuple[int, int]) -> tuple:
-    """(kind, task, q ours, q going on, unstable steps going on) of episode `index`."""
+    """(kind, task, q stopping, q going on, unstable steps going on) of episode `index`."""
     seed, index = args
     rng = stream(seed, index, "instability")
     kind = "mutant" if index % 2 else "random"
     body = mutate(random_body(rng), rng) if kind == "mutant" else random_body(rng)
-    task = make_task(TASKS[index // 2 % len(TASKS)], rng=rng)
+    task = make_task(TASKS[index // 2 % len(TASKS)], rng=rng, on_instability="stop")
     theta = rng.random(task.parameter_count)
     arena = Arena(body, task)
     q = arena.run(theta)
     if not arena.unstable:
         return kind, task.name, q, q, []
-    q_on = arena.run(theta, go_on=True)
-    return kind, task.name, q, q_on, arena.unstable
+    going_on = Arena(body, replace(task, on_instability="go-on"))
+    q_on = going_on.run(theta)
+    return kind, task.name, q, q_on, going_on.unstable
 
 
 def percentiles(values) -> str:
@@ -64,12 +66,12 @@ def main() -> None:
         unstable = [r for r in rows if r[1] == task and r[4]]
         ours, on = np.array([r[2] for r in unstable]), np.array([r[3] for r in unstable])
         print(f"{task}: stable q {percentiles(stable)}")
-        print(f"{task}: unstable, ours (ends there) {percentiles(ours)}")
+        print(f"{task}: unstable, stopping {percentiles(ours)}")
         print(f"{task}: unstable, going on {percentiles(on)}")
         if len(stable) and len(on):
             top = np.percentile(stable, 99)
             print(f"{task}: going on gives q above the stable episodes' 99th percentile in {np.sum(on > top)} "
-                  f"of {len(on)}, ours in {np.sum(ours > top)}; first unstable step, median "
+                  f"of {len(on)}, stopping in {np.sum(ours > top)}; first unstable step, median "
                   f"{np.median([r[4][0] for r in unstable]):.0f}; unstable calls going on, median "
                   f"{np.median([len(r[4]) for r in unstable]):.0f}")
 

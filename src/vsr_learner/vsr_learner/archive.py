@@ -70,7 +70,8 @@ class Archive:
         return [self._robots[generation][i] for i in range(self._sizes[generation])]
 
     def initial_samples(self, seed: int, strategy: str, generation: int, robot: int, body: np.ndarray,
-                        parent: int | None, n_0: int, first: int = 0) -> tuple[list[int], list[np.ndarray]]:
+                        parent: int | None, n_0: int, first: int = 0,
+                        similar_ties: str = "fitness") -> tuple[list[int], list[np.ndarray]]:
         """(teachers, samples) for robot `robot` of `generation` of the run with `seed`;
         with `first`, each teacher is seen through its first `first` samples only."""
         if generation < 1:
@@ -78,4 +79,5 @@ class Archive:
         teachers = self.teachers(generation - 1)
         if first:
             teachers = [replace(t, X=t.X[:first], q=t.q[:first]) for t in teachers]
-        return choose(strategy, teachers, body, parent, stream(seed, generation, robot, "teachers"), n_0)
+        return choose(strategy, teachers, body, parent, stream(seed, generation, robot, "teachers"), n_0,
+                      similar_ties)

@@ -154,7 +154,8 @@ class ArchiveNode(Node):
             parent = request.parent if request.parent >= 0 else None
             teachers, samples = self.runs[request.run].archive.initial_samples(
                 request.seed, request.strategy, request.generation, request.robot,
-                validate(body_from_msg(request.body)), parent, request.n_0, request.teacher_samples)
+                validate(body_from_msg(request.body)), parent, request.n_0, request.teacher_samples,
+                request.similar_ties)
             response.success, response.message = True, ""
             response.teachers = teachers
             response.samples = samples_to_msgs(samples, [float("nan")] * len(samples))

@@ -30,6 +30,7 @@ class LearningJob:
     strategy: str = "individual"     # how L_0 was (or is to be) chosen
     parent: int | None = None        # index of the parent in the previous generation
     teacher_samples: int = 0         # social learning: teachers give from their first ones (0: all)
+    similar_ties: str = "fitness"    # Similar-*: ties in dissimilarity to the fitter, or the lower index
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,7 @@ class LearningResult:
     robot: int
     X: np.ndarray                    # (n_final, d) every evaluated sample, in order
     q: np.ndarray                    # (n_final,) their qualities
+    unstable: tuple | None = ()      # the samples whose episode reported instability (None: not known)
 
     @property
     def best_index(self) -> int:
@@ -54,10 +56,18 @@ class LearningResult:
         return self.X[self.best_index]
 
 
-def run_job(job: LearningJob, evaluate: Callable[[np.ndarray], float] | None = None) -> LearningResult:
-    """Learn one body's brain; `evaluate(parameters)` runs an episode, by default here."""
-    samples = learn(evaluate or _local_episodes(job), job_learning(job))
-    return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
+def run_job(job: LearningJob) -> LearningResult:
+    """Learn one body's brain, every episode in this process."""
+    arenas, unstable = _arenas(job), []
+
+    def episode(x: np.ndarray) -> float:
+        arena = arenas(len(unstable))
+        q = arena.run(x)
+        unstable.append(bool(arena.unstable))
+        return q
+    samples = learn(episode, job_learning(job))
+    return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q),
+                          tuple(np.flatnonzero(unstable).tolist()))
 
 
 def job_learning(job: LearningJob, initial: tuple | None = None) -> Learning:
@@ -75,10 +85,10 @@ def episode_task(job: LearningJob, index: int) -> Task:
     return replace(job.task, catch_offset=catch_offset(rng))
 
 
-def _local_episodes(job: LearningJob) -> Callable[[np.ndarray], float]:
-    """Episodes in this process: one simulator reused for all of them, or a world per
-    episode when Catch draws offsets per episode."""
+def _arenas(job: LearningJob) -> Callable[[int], Arena]:
+    """The arena of the job's episode `index`: one simulator reused for all of them, or a
+    world per episode when Catch draws offsets per episode."""
     if episode_task(job, 0) is job.task:
-        return Arena(job.body, job.task).run
-    index = iter(range(job.settings.n_final))
-    return lambda x: Arena(job.body, episode_task(job, next(index))).run(x)
+        arena = Arena(job.body, job.task)
+        return lambda index: arena
+    return lambda index: Arena(job.body, episode_task(job, index))

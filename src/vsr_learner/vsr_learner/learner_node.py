@@ -33,7 +33,15 @@ from vsr_learner.strategies import SOCIAL, check_strategy
 from vsr_msgs.action import Learn
 from vsr_msgs.srv import EvaluateEpisode, GetTeachers
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import body_to_msg, job_fields, parameters_from_msg, result_to_msg, task_fields, task_to_msg
+from vsr_msgs_py.convert import (
+    body_to_msg,
+    job_fields,
+    parameters_from_msg,
+    result_to_msg,
+    task_fields,
+    task_to_msg,
+    unstable_to_msg,
+)
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
@@ -111,13 +119,15 @@ class Learner(Node):
         if job.strategy in SOCIAL and job.generation > 0:
             teachers, initial = await self._teachers(run_id, job)
         learning = job_learning(job, initial)
-        best, told = -np.inf, time.monotonic()
+        best, told, unstable = -np.inf, time.monotonic(), []
         while not learning.done:
             index = len(learning.samples.q)
             x = await self._ask(learning)
             request = EvaluateEpisode.Request(body=body_to_msg(job.body), task=task_to_msg(episode_task(job, index)),
                                               parameters=np.asarray(x, dtype=float))
-            q = await self.workers.evaluate(request)
+            q, reported = await self.workers.evaluate(request)
+            if reported:
+                unstable.append(index)
             learning.tell(q)
             best = max(best, q)
             if time.monotonic() - told >= FEEDBACK_PERIOD:
@@ -125,8 +135,9 @@ class Learner(Node):
                 told = time.monotonic()
         goal_handle.succeed()
         samples = learning.samples
-        result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q))
-        return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)))
+        result = LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q), tuple(unstable))
+        return Learn.Result(result=self.trust.sign(result_to_msg(result, run_id, teachers)),
+                            unstable=self.trust.sign(unstable_to_msg(result, run_id)))
 
     async def _ask(self, learning: Learning) -> np.ndarray:
         """The job's next sample. A GP suggestion is computed on the BO thread while this job
@@ -155,7 +166,7 @@ class Learner(Node):
         request = self.trust.sign(GetTeachers.Request(
             run=run_id, seed=job.seed, generation=job.generation, robot=job.robot, strategy=job.strategy,
             body=body_to_msg(job.body), parent=-1 if job.parent is None else job.parent, n_0=job.settings.n_0,
-            teacher_samples=job.teacher_samples))
+            teacher_samples=job.teacher_samples, similar_ties=job.similar_ties))
         deadline, said = time.monotonic() + self.patience, "no archive answered"
         while time.monotonic() < deadline:
             if self.archive.service_is_ready():

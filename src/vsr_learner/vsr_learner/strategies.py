@@ -3,7 +3,8 @@
 A strategy picks teachers among the learned robots of the previous generation and
 takes parameter vectors from their samples; the learner re-evaluates them on its own
 body. Similar-* breaks ties in dissimilarity by fitness, best first, as the authors'
-code does (it ranks a population sorted by fitness); other ties go to the lower index
+code does (it ranks a population sorted by fitness), or with similar_ties "index" (runs
+recorded before 2026-12-20) by the lower index; other ties go to the lower index
 (stable sorts), so a choice is exact.
 A vector is never taken twice (siblings often share an inherited best sample, and a
 repeated point would make the GP's kernel matrix singular): the next best stands in.
@@ -17,6 +18,7 @@ from vsr_sim.body import dissimilarity
 SOCIAL = ("parent", "best-one", "best-many", "similar-one", "similar-many",
           "random-one", "random-many")
 STRATEGIES = ("no-bo", "individual") + SOCIAL
+SIMILAR_TIES = ("fitness", "index")       # Similar-*'s ties in dissimilarity: the fitter, or the lower index
 # The approaches as the paper names them, for figures and tables.
 PAPER_NAMES = {"no-bo": "No-BO", "individual": "IL", "parent": "Parent", "best-one": "Best-One",
                "best-many": "Best-Many", "similar-one": "Similar-One", "similar-many": "Similar-Many",
@@ -47,9 +49,12 @@ def check_strategy(name: str) -> str:
 
 
 def choose(strategy: str, teachers: list[Teacher], body: np.ndarray, parent: int | None,
-           rng: np.random.Generator, n_0: int = 8) -> tuple[list[int], list[np.ndarray]]:
-    """(indices of the chosen teachers, the samples taken from them) for a social strategy."""
+           rng: np.random.Generator, n_0: int = 8, similar_ties: str = "fitness") -> tuple[list[int], list[np.ndarray]]:
+    """(indices of the chosen teachers, the samples taken from them) for a social strategy;
+    `similar_ties` "index" is the rule of runs recorded before 2026-12-20."""
     check_strategy(strategy)
+    if similar_ties not in SIMILAR_TIES:
+        raise ValueError(f"similar_ties must be one of {', '.join(SIMILAR_TIES)}, got {similar_ties!r}")
     if strategy not in SOCIAL:
         raise ValueError(f"strategy {strategy!r} takes no teachers")
     if not teachers:
@@ -63,7 +68,7 @@ def choose(strategy: str, teachers: list[Teacher], body: np.ndarray, parent: int
         chosen = [teachers[i] for i in np.argsort(-fitness, kind="stable")]
     elif strategy.startswith("similar"):
         distance = np.array([dissimilarity(body, t.body) for t in teachers])
-        fitness = np.array([t.fitness for t in teachers])
+        fitness = np.array([t.fitness for t in teachers]) if similar_ties == "fitness" else np.zeros(len(teachers))
         chosen = [teachers[i] for i in np.lexsort((-fitness, distance))]
     else:
         chosen = [teachers[i] for i in rng.permutation(len(teachers))]

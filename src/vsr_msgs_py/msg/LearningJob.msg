@@ -24,5 +24,7 @@ uint32 n_0
 bool catch_per_episode
 # Social learning: teachers give L_0 from their first teacher_samples samples; 0: all.
 uint32 teacher_samples
+# Similar-*: break ties in dissimilarity by fitness or index (vsr_msgs/RunRules).
+string similar_ties
 # HMAC-SHA256 with the deployment key (vsr_msgs_py.signing); the last field, always.
 uint8[] signature

@@ -10,3 +10,9 @@ bool distance_inputs
 # voxels; x in -6..4, y in 0..5. Zero for the other tasks.
 int32 catch_offset_x
 int32 catch_offset_y
+# go-on: make all 500 steps whatever the simulator reports; stop: end the episode at
+# the first step that reports instability (vsr_msgs/RunRules).
+string on_instability
+# The voxel-area input: shoelace (the area of the four corners) or edges (the authors':
+# |TL-TR| x |TL-BL|).
+string voxel_area

@@ -14,8 +14,10 @@ from vsr_msgs.msg import (
     LearningResult,
     Run,
     RunExtras,
+    RunRules,
     Sample,
     Task,
+    UnstableEpisodes,
 )
 
 BODY_SIDE = 5
@@ -50,15 +52,17 @@ def parameters_from_msg(values, field: str = "parameters") -> np.ndarray:
 
 
 def task_to_msg(task) -> Task:
-    """A core Task (name, distance_inputs, catch_offset) as a message."""
+    """A core Task (name, distance_inputs, catch_offset and the episode's rules) as a message."""
     ox, oy = task.catch_offset
-    return Task(name=task.name, distance_inputs=task.distance_inputs, catch_offset_x=ox, catch_offset_y=oy)
+    return Task(name=task.name, distance_inputs=task.distance_inputs, catch_offset_x=ox, catch_offset_y=oy,
+                on_instability=task.on_instability, voxel_area=task.voxel_area)
 
 
 def task_fields(msg: Task) -> dict:
-    """Keyword arguments of the core's Task (which checks the name and offsets)."""
+    """Keyword arguments of the core's Task (which checks the name, offsets and rules)."""
     return {"name": msg.name, "distance_inputs": bool(msg.distance_inputs),
-            "catch_offset": (int(msg.catch_offset_x), int(msg.catch_offset_y))}
+            "catch_offset": (int(msg.catch_offset_x), int(msg.catch_offset_y)),
+            "on_instability": msg.on_instability, "voxel_area": msg.voxel_area}
 
 
 def samples_to_msgs(X, q) -> list[Sample]:
@@ -99,6 +103,21 @@ def result_fields(msg: LearningResult, evals: int | None = None, dimension: int 
     return {"generation": int(msg.generation), "robot": int(msg.robot), "X": X, "q": q}
 
 
+def unstable_to_msg(result, run: str) -> UnstableEpisodes:
+    """Which samples of a core LearningResult reported instability, as a message."""
+    return UnstableEpisodes(run=run, generation=result.generation, robot=result.robot,
+                            samples=[int(i) for i in result.unstable])
+
+
+def unstable_of(msg: UnstableEpisodes, evals: int) -> tuple:
+    """The sample indices of an UnstableEpisodes message; ValueError if one is not below `evals`."""
+    samples = tuple(int(i) for i in msg.samples)
+    if any(i >= evals for i in samples):
+        raise ValueError(f"unstable episodes {list(samples)} of robot {msg.robot} of generation {msg.generation} "
+                         f"are not all below its {evals} samples")
+    return samples
+
+
 def job_to_msg(job, run: str) -> LearningJobMsg:
     """A core LearningJob as a message; social learners fetch their L_0 from the archive,
     so only individual learning's theta travels with the job."""
@@ -108,7 +127,8 @@ def job_to_msg(job, run: str) -> LearningJobMsg:
                           parent=-1 if job.parent is None else job.parent,
                           theta=np.asarray(theta, dtype=float), seed=job.seed,
                           n_final=job.settings.n_final, n_0=job.settings.n_0,
-                          catch_per_episode=job.catch_per_episode, teacher_samples=job.teacher_samples)
+                          catch_per_episode=job.catch_per_episode, teacher_samples=job.teacher_samples,
+                          similar_ties=job.similar_ties)
 
 
 def job_fields(msg: LearningJobMsg) -> dict:
@@ -119,7 +139,7 @@ def job_fields(msg: LearningJobMsg) -> dict:
             "initial": (theta,) if len(theta) else (), "use_bo": msg.strategy != "no-bo",
             "seed": int(msg.seed), "catch_per_episode": bool(msg.catch_per_episode),
             "strategy": msg.strategy, "parent": None if msg.parent < 0 else int(msg.parent),
-            "teacher_samples": int(msg.teacher_samples)}
+            "teacher_samples": int(msg.teacher_samples), "similar_ties": msg.similar_ties}
 
 
 ENVELOPE = ("run", "signature")     # the fields of a run message that no core object has
@@ -132,7 +152,7 @@ def _with_run(kind, run: str, core):
 
 
 def run_fields(msg) -> dict:
-    """A Run's, RunExtras' or GenerationStats' fields but the run id and signature: keyword arguments
+    """A Run's, RunExtras', RunRules' or GenerationStats' fields but the run id and signature: keyword arguments
     of the core's RunConfig (which checks them) or GenerationStats."""
     return {name: getattr(msg, name) for name in msg.get_fields_and_field_types() if name not in ENVELOPE}
 
@@ -145,6 +165,11 @@ def run_to_msg(run: str, config) -> Run:
 def extras_to_msg(run: str, config) -> RunExtras:
     """The settings of a run's RunConfig that Run does not hold, as a message."""
     return _with_run(RunExtras, run, config)
+
+
+def rules_to_msg(run: str, config) -> RunRules:
+    """The rules of a run's RunConfig (its profile and the episode's and Similar-*'s rules) as a message."""
+    return _with_run(RunRules, run, config)
 
 
 def stats_to_msg(run: str, stats) -> GenerationStats:

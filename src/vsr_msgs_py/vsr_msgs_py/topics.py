@@ -9,9 +9,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 RUN = "/vsr/run"                        # vsr_msgs/Run, once when a run starts
 RUN_EXTRAS = "/vsr/run_extras"          # vsr_msgs/RunExtras, with it
+RUN_RULES = "/vsr/run_rules"            # vsr_msgs/RunRules, with it
 GENERATION = "/vsr/generation"          # vsr_msgs/Generation, one per generation
 GENERATION_STATS = "/vsr/generation_stats"  # vsr_msgs/GenerationStats, one per finished generation
 RESULTS = "/vsr/results"                # vsr_msgs/LearningResult, every accepted result
+UNSTABLE = "/vsr/unstable"              # vsr_msgs/UnstableEpisodes, with every result
 STATUS = "/vsr/status"                  # vsr_msgs/RunStatus
 CAMPAIGN = "/vsr/campaign"              # vsr_msgs/CampaignStatus, the progress of vsr-campaign
 GET_TEACHERS = "/vsr/archive/get_teachers"
@@ -53,9 +55,11 @@ SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliabilit
                          durability=DurabilityPolicy.VOLATILE)
 # The topics a run's bag holds, with their types and QoS: nothing else is recorded.
 RECORDED = {RUN: ("vsr_msgs/msg/Run", RUN_QOS), RUN_EXTRAS: ("vsr_msgs/msg/RunExtras", RUN_QOS),
+            RUN_RULES: ("vsr_msgs/msg/RunRules", RUN_QOS),
             GENERATION: ("vsr_msgs/msg/Generation", GENERATION_QOS),
             GENERATION_STATS: ("vsr_msgs/msg/GenerationStats", GENERATION_STATS_QOS),
-            RESULTS: ("vsr_msgs/msg/LearningResult", RESULTS_QOS), STATUS: ("vsr_msgs/msg/RunStatus", STATUS_QOS),
+            RESULTS: ("vsr_msgs/msg/LearningResult", RESULTS_QOS),
+            UNSTABLE: ("vsr_msgs/msg/UnstableEpisodes", RESULTS_QOS), STATUS: ("vsr_msgs/msg/RunStatus", STATUS_QOS),
             LEARNERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS), WORKERS: ("vsr_msgs/msg/Heartbeat", HEARTBEAT_QOS)}
 ACTION_QOS = {"goal_service_qos_profile": SERVICE_QOS, "result_service_qos_profile": SERVICE_QOS,
               "cancel_service_qos_profile": SERVICE_QOS}

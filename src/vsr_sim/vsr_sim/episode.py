@@ -3,11 +3,11 @@
 An Arena holds one body in one task's world and reuses its simulator (reset between
 episodes) for the 50 episodes of a learning run; a reset gives the same physics as a
 new simulator. An episode is 500 `sim.step()` calls with a new action every 5 steps,
-the first from the state at reset. If the simulator reports the robot unstable (that
-call does not advance time), the episode ends there and q is measured at that moment: a
-valid body always gets a finite q, a body that cannot move gets about 0. With `go_on`
-(the authors' code) it makes all 500 calls whatever the simulator reports; a later call
-can succeed again.
+the first from the state at reset. A call can report the robot unstable: that call
+does not advance time, and a later one can succeed again. By the task's rule the episode
+makes all 500 calls whatever the simulator reports ("go-on", the authors' code), or ends
+at the first such call ("stop"); q is measured at the end either way, so a valid body
+always gets a finite q. `Arena.unstable` lists the calls that reported instability.
 """
 from importlib import resources
 
@@ -50,7 +50,7 @@ class Arena:
         evo_world = world(task)
         evo_world.add_from_array("robot", self.body, *task.start, connections=get_full_connectivity(self.body))
         self.sim = EvoSim(evo_world)
-        self.observer = Observer(self.body, task.n_inputs, task.distance_inputs)
+        self.observer = Observer(self.body, task.n_inputs, task.distance_inputs, task.voxel_area)
         self.package = "package" if task.has_package else None
         self.unstable: list[int] = []        # the steps of the last episode that reported instability
         actuators = np.flatnonzero(np.isin(self.body, ACTUATORS))
@@ -62,10 +62,10 @@ class Arena:
     def _positions(self, name: str | None) -> np.ndarray | None:
         return None if name is None else self.sim.object_pos_at_time(self.sim.get_time(), name)
 
-    def run(self, parameters, trace: list | None = None, go_on: bool = False) -> float:
+    def run(self, parameters, trace: list | None = None) -> float:
         """q of one episode; with a list as `trace`, appends (robot, package) point-mass
-        positions after the reset and after every step, for rendering; with `go_on`, it
-        does not end at a step that reports instability."""
+        positions after the reset and after every step, for rendering."""
+        go_on = self.task.on_instability == "go-on"
         brain = Brain(parameters, self.task.n_inputs)
         sim = self.sim
         sim.reset()

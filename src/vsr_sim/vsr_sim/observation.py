@@ -3,7 +3,8 @@
 Index arrays are built once per body; a control step is then a few gathers. Per
 actuator, for each cell of its 3 x 3 Moore neighbourhood (row by row from the top left):
 area, mean x velocity and mean y velocity of the cell's 4 corner point masses (0 where
-no voxel); then, with distance inputs, the signed x and y distance from the actuator's
+no voxel; the area is the shoelace area of the corners, or with "edges" the authors'
+|TL-TR| x |TL-BL|); then, with distance inputs, the signed x and y distance from the actuator's
 corners to the nearest package point mass (per axis); then the time signal step mod 25.
 """
 import numpy as np
@@ -45,8 +46,9 @@ def corner_points(body: np.ndarray) -> tuple[np.ndarray, int]:
 class Observer:
     """Builds the observation rows of a body's actuators, in Evolution Gym's actuator order."""
 
-    def __init__(self, body: np.ndarray, n_inputs: int, distance_inputs: bool):
+    def __init__(self, body: np.ndarray, n_inputs: int, distance_inputs: bool, voxel_area: str = "shoelace"):
         self.corners, self.n_points = corner_points(body)
+        self.edges = voxel_area == "edges"
         self._ring = self.corners[:, [0, 1, 3, 2]]
         self._next = self.corners[:, [1, 3, 2, 0]]
         cells = [tuple(cell) for cell in np.argwhere(body != EMPTY)]
@@ -68,10 +70,13 @@ class Observer:
     def observe(self, pos: np.ndarray, vel: np.ndarray, package: np.ndarray | None,
                 step: int) -> np.ndarray:
         """Rows for all actuators from 2 x n point-mass positions and velocities."""
-        # Shoelace area over the corners in ring order TL, TR, BR, BL.
         x, y = pos[0], pos[1]
         cells = self._cells
-        cells[:-1, 0] = 0.5 * np.abs((x[self._ring] * y[self._next] - x[self._next] * y[self._ring]).sum(axis=1))
+        if self.edges:          # the lengths of the top and left edges, multiplied
+            tl, tr, bl = self.corners[:, 0], self.corners[:, 1], self.corners[:, 2]
+            cells[:-1, 0] = np.hypot(x[tr] - x[tl], y[tr] - y[tl]) * np.hypot(x[bl] - x[tl], y[bl] - y[tl])
+        else:                   # shoelace area over the corners in ring order TL, TR, BR, BL
+            cells[:-1, 0] = 0.5 * np.abs((x[self._ring] * y[self._next] - x[self._next] * y[self._ring]).sum(axis=1))
         cells[:-1, 1:] = vel[:, self.corners].sum(axis=2).T * 0.25
         rows = self._rows
         rows[:, :27] = cells[self.neighbours].reshape(len(rows), 27)

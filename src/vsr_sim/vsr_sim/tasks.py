@@ -1,8 +1,9 @@
 """The four tasks of the paper (SPEC.md, Tasks) as Evolution Gym worlds and a quality.
 
 A Task is plain data (picklable, comparable): which world, where the robot starts, which
-objects are added, and how many brain inputs it implies. Catch's package offsets are
-drawn when the task is made, once per generation by default.
+objects are added, how many brain inputs it implies, and the two rules of an episode the
+paper leaves open (docs/method.md). Catch's package offsets are drawn when the task is
+made, once per generation by default.
 """
 from dataclasses import dataclass
 
@@ -14,6 +15,8 @@ TASKS = ("simple", "steps", "carry", "catch")
 STATIC = ("simple", "steps", "carry")   # the same world every episode (Catch's package moves)
 STEPS = 500                 # simulation steps of an episode
 DROP_HEIGHT = 1.5           # a package whose lowest point mass ends below this was dropped
+ON_INSTABILITY = ("go-on", "stop")     # all 500 steps (the authors'), or end at the first unstable one
+VOXEL_AREAS = ("shoelace", "edges")     # the area of the 4 corners, or |TL-TR| x |TL-BL| (the authors')
 _WORLDS = {"simple": "simple.json", "steps": "steps.json", "carry": "carry.json", "catch": "simple.json"}
 
 
@@ -22,6 +25,8 @@ class Task:
     name: str
     distance_inputs: bool               # the two package-distance inputs of the brain
     catch_offset: tuple[int, int] = (0, 0)
+    on_instability: str = "go-on"
+    voxel_area: str = "shoelace"
 
     def __post_init__(self):
         if self.name not in TASKS:
@@ -30,6 +35,10 @@ class Task:
         if not (-6 <= ox <= 4 and 0 <= oy <= 5) or (self.name != "catch" and (ox, oy) != (0, 0)):
             raise ValueError(f"catch offset {self.catch_offset} is outside x -6..4, y 0..5 "
                              "(or set for a task other than catch)")
+        if self.on_instability not in ON_INSTABILITY:
+            raise ValueError(f"on_instability must be one of {', '.join(ON_INSTABILITY)}, got {self.on_instability!r}")
+        if self.voxel_area not in VOXEL_AREAS:
+            raise ValueError(f"voxel_area must be one of {', '.join(VOXEL_AREAS)}, got {self.voxel_area!r}")
 
     @property
     def has_package(self) -> bool:
@@ -64,7 +73,8 @@ class Task:
 
 
 def make_task(name: str, distance_inputs_always: bool = False,
-              rng: np.random.Generator | None = None, offset: tuple[int, int] | None = None) -> Task:
+              rng: np.random.Generator | None = None, offset: tuple[int, int] | None = None,
+              on_instability: str = "go-on", voxel_area: str = "shoelace") -> Task:
     """A task by name. The package-distance inputs are on where there is a package, or
     everywhere (as zeros) with distance_inputs_always; Catch draws its offsets from rng,
     or takes them as `offset`."""
@@ -73,7 +83,7 @@ def make_task(name: str, distance_inputs_always: bool = False,
             raise ValueError("the catch task needs a random generator for its package offsets")
         offset = catch_offset(rng)
     offset = tuple(offset) if offset is not None else (0, 0)
-    return Task(name, distance_inputs_always or name in ("carry", "catch"), offset)
+    return Task(name, distance_inputs_always or name in ("carry", "catch"), offset, on_instability, voxel_area)
 
 
 def catch_offset(rng: np.random.Generator) -> tuple[int, int]:

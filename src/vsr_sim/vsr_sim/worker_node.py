@@ -1,4 +1,4 @@
-"""vsr-worker: the simulation-worker node, a thin ROS shell over `run_episode`.
+"""vsr-worker: the simulation-worker node, a thin ROS shell over `Arena.run`.
 
 It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time, on
 a single-threaded executor, and says so on /vsr/heartbeats/workers from a thread of its
@@ -21,7 +21,7 @@ from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
-from vsr_sim.episode import run_episode
+from vsr_sim.episode import Arena
 from vsr_sim.tasks import Task
 
 
@@ -47,7 +47,9 @@ class Worker(Node):
         self.busy = True
         try:
             task = Task(**task_fields(request.task))
-            response.q = run_episode(body_from_msg(request.body), parameters_from_msg(request.parameters), task)
+            arena = Arena(body_from_msg(request.body), task)
+            response.q = arena.run(parameters_from_msg(request.parameters))
+            response.unstable = bool(arena.unstable)
             response.success, response.message = True, ""
             self.episodes += 1
         except ValueError as error:

@@ -46,6 +46,7 @@ class Workers:
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
 
     def evaluate(self, request) -> Future:
+        """A future of the episode's (q, unstable)."""
         future = Future()
         self.queue.append((self.trust.sign(request), future))
         self.dispatch()
@@ -110,5 +111,5 @@ class Workers:
             elif not response.success:
                 future.set_exception(ValueError(f"worker {name} rejected an episode: {response.message}"))
             else:
-                future.set_result(response.q)
+                future.set_result((response.q, response.unstable))
         self.dispatch()

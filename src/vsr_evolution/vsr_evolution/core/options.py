@@ -6,10 +6,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from vsr_evolution.core.profiles import PROFILES
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.settings import config_of, read_params_file
-from vsr_learner.strategies import STRATEGIES
-from vsr_sim.tasks import TASKS
+from vsr_learner.strategies import SIMILAR_TIES, STRATEGIES
+from vsr_sim.tasks import ON_INSTABILITY, TASKS
 
 HELP = {
     "task": f"one of {', '.join(TASKS)}",
@@ -26,6 +27,12 @@ HELP = {
     "bodies": "fixed bodies instead of the GA's, e.g. '00000/33333/30003/30003/40004 ...'; --pop must be their "
               "number, --gens 1 (or >= 2 with a social strategy, which learns by IL in generation 0, then from it)",
     "teacher_samples": "teachers give from their first N samples only (0: all)",
+    "profile": f"the method where the paper is silent or differs from its authors' code: "
+               f"{' or '.join(PROFILES)} (docs/method.md)",
+    "on_instability": f"{' or '.join(ON_INSTABILITY)}: an episode makes all its steps whatever the simulator "
+                      f"reports, or ends at the first unstable one (the rule of runs before 2026-12-20)",
+    "similar_ties": f"{' or '.join(SIMILAR_TIES)}: Similar-* breaks ties in dissimilarity by fitness, or by "
+                    f"the lower index (the rule of runs before 2026-12-20)",
 }
 
 

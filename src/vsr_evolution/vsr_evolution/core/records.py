@@ -10,7 +10,7 @@ from pathlib import Path
 
 from vsr_evolution.core.run import GenerationStats, RunResult
 
-GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes")
+GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes", "unstable")
 
 
 def write_csv(path: Path, fields, rows) -> Path:
@@ -32,6 +32,7 @@ def write_generations(path: Path, generations: list[GenerationStats]) -> None:
 def write_result(path: Path, run: RunResult) -> None:
     result = {
         "q_star": run.q_star,
+        "unstable_episodes": run.unstable,
         "generation": run.best.generation,
         "robot": run.best.robot,
         "body": run.best_body.tolist(),

@@ -10,14 +10,15 @@ from typing import Callable
 
 import numpy as np
 
-from vsr_evolution.core.genotype import diversity, mutate, mutate_theta, random_body
+from vsr_evolution.core.genotype import diversity, mutate_theta, random_body
+from vsr_evolution.core.profiles import Profile, profile
 from vsr_learner.archive import Archive
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, LearningResult
-from vsr_learner.strategies import SOCIAL, Teacher, check_strategy
+from vsr_learner.strategies import SIMILAR_TIES, SOCIAL, Teacher, check_strategy
 from vsr_sim.body import parse as parse_body, to_text
 from vsr_sim.seeding import stream
-from vsr_sim.tasks import make_task
+from vsr_sim.tasks import ON_INSTABILITY, make_task
 
 
 @dataclass(frozen=True)
@@ -39,9 +40,19 @@ class RunConfig:
     # on from the previous one, each body its own parent (vsr-campaign's later stages).
     bodies: str = ""
     teacher_samples: int = 0               # teachers give from their first ones only (0: all)
+    # The rules where the paper is silent or differs from its authors' code (docs/method.md;
+    # a bag without vsr_msgs/RunRules holds a run of paper, stop and index).
+    profile: str = "paper"                 # core/profiles.py: paper or authors
+    on_instability: str = "go-on"          # an episode goes on past an unstable step, or stops there
+    similar_ties: str = "fitness"          # Similar-*: ties in dissimilarity to the fitter, or the lower index
 
     def __post_init__(self):
         check_strategy(self.strategy)
+        self.rules()
+        if self.on_instability not in ON_INSTABILITY:
+            raise ValueError(f"on_instability must be one of {', '.join(ON_INSTABILITY)}, got {self.on_instability!r}")
+        if self.similar_ties not in SIMILAR_TIES:
+            raise ValueError(f"similar_ties must be one of {', '.join(SIMILAR_TIES)}, got {self.similar_ties!r}")
         for name in ("pop", "gens", "evals", "n0", "tournament"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -79,12 +90,20 @@ class RunConfig:
         fixed_il = bool(self.bodies) and generation == 0 and self.strategy in SOCIAL
         return "individual" if fixed_il else self.strategy
 
-    def bo_settings(self) -> BOSettings:
-        return BOSettings(n_final=self.evals, n_0=self.n0)
+    def rules(self) -> Profile:
+        """The run's method profile; ValueError for an unknown one."""
+        return profile(self.profile)
+
+    def bo_settings(self, generation: int = 1) -> BOSettings:
+        """BO's budget for a generation's jobs: n0 random samples before BO in generation 0
+        (the authors' profile: 1), and n0 inherited ones after it."""
+        first = self.rules().first_random if generation == 0 else None
+        return BOSettings(n_final=self.evals, n_0=min(self.n0, first) if first else self.n0)
 
     def make_task(self, generation: int = 0):
         """The task of one generation (Catch draws its package offsets per generation)."""
-        return make_task(self.task, self.distance_inputs_always, stream(self.seed, generation, "task"))
+        return make_task(self.task, self.distance_inputs_always, stream(self.seed, generation, "task"),
+                         on_instability=self.on_instability, voxel_area=self.rules().voxel_area)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -106,6 +125,10 @@ class GenerationStats:
     diversity: float
     episodes: int                    # episodes of the run so far
     best_robot: int                  # index of the best robot (the first, if tied)
+    # The generation's episodes that reported instability; None when a result's flags are
+    # not known (a bag recorded before vsr_msgs/UnstableEpisodes). Not among the figures a
+    # bag's GenerationStats must repeat.
+    unstable: int | None = field(default=None, compare=False)
 
 
 @dataclass
@@ -118,6 +141,12 @@ class RunResult:
     @property
     def q_star(self) -> float:
         return self.best.fitness
+
+    @property
+    def unstable(self) -> int | None:
+        """The run's episodes that reported instability (None if not known for all)."""
+        counts = [g.unstable for g in self.generations]
+        return None if None in counts else sum(counts)
 
 
 Evaluate = Callable[[list[LearningJob]], list[LearningResult]]
@@ -140,8 +169,9 @@ def evolve(config: RunConfig, evaluate: Evaluate,
         episodes += sum(len(r.q) for r in results)
         fitness = np.array([r.fitness for r in results])
         champion = int(np.argmax(fitness))
+        unstable = None if any(r.unstable is None for r in results) else sum(len(r.unstable) for r in results)
         stats = GenerationStats(generation, float(fitness.max()), float(np.median(fitness)),
-                                diversity([m.body for m in population]), episodes, champion)
+                                diversity([m.body for m in population]), episodes, champion, unstable)
         run.generations.append(stats)
         if run.best is None or fitness[champion] > run.best.fitness:
             run.best, run.best_body = results[champion], population[champion].body
@@ -157,7 +187,7 @@ def evolve(config: RunConfig, evaluate: Evaluate,
 
 def _newborn(config: RunConfig, robot: int, d: int) -> Member:
     rng = stream(config.seed, 0, robot, "birth")
-    body = random_body(rng)
+    body = random_body(rng, config.rules().random_body_from_actuator)
     return Member(body, rng.random(d) if config.strategy == "individual" else None)
 
 
@@ -169,15 +199,21 @@ def _fixed(config: RunConfig, robot: int, body: np.ndarray, d: int) -> Member:
 
 def _offspring(config: RunConfig, generation: int, robot: int, population: list[Member],
                fitness: np.ndarray) -> Member:
-    """Tournament of `config.tournament` (ties to the lower index), then mutation."""
+    """Tournament of `config.tournament` distinct robots (ties to the lower index), or
+    under the authors' profile of as many draws with replacement (ties to the first
+    drawn), then mutation."""
+    rules = config.rules()
     rng = stream(config.seed, generation, robot, "offspring")
-    size = min(config.tournament, len(population))
-    contestants = np.sort(rng.choice(len(population), size=size, replace=False))
+    if rules.tournament_with_replacement:
+        contestants = rng.choice(len(population), size=config.tournament, replace=True)
+    else:
+        contestants = np.sort(rng.choice(len(population), size=min(config.tournament, len(population)),
+                                         replace=False))
     parent = int(contestants[np.argmax(fitness[contestants])])
     theta = population[parent].theta
     if theta is not None:
         theta = mutate_theta(theta, config.il_sigma, rng)
-    return Member(mutate(population[parent].body, rng), theta, parent)
+    return Member(rules.mutate(population[parent].body, rng), theta, parent)
 
 
 def _job(config: RunConfig, generation: int, robot: int, member: Member,
@@ -188,11 +224,13 @@ def _job(config: RunConfig, generation: int, robot: int, member: Member,
         initial = (member.theta,)
     elif strategy in SOCIAL and generation > 0:
         chosen, samples = archive.initial_samples(config.seed, strategy, generation, robot, member.body,
-                                                  member.parent, config.n0, config.teacher_samples)
+                                                  member.parent, config.n0, config.teacher_samples,
+                                                  config.similar_ties)
         initial = tuple(samples)
     return LearningJob(generation, robot, member.body, config.make_task(generation), initial,
-                       tuple(chosen), strategy != "no-bo", config.seed, config.bo_settings(),
-                       config.catch_per_episode, strategy, member.parent, config.teacher_samples)
+                       tuple(chosen), strategy != "no-bo", config.seed, config.bo_settings(generation),
+                       config.catch_per_episode, strategy, member.parent, config.teacher_samples,
+                       config.similar_ties)
 
 
 def _in_order(results: list[LearningResult], jobs: list[LearningJob]) -> list[LearningResult]:

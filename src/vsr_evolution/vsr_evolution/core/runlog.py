@@ -1,9 +1,11 @@
 """The runs a bag holds, rebuilt from its messages alone.
 
 A bag of the system (vsr-recorder) holds, per run id: the run's settings (/vsr/run, and
-/vsr/run_extras in bags recorded since it came),
-every generation's bodies (/vsr/generation), every learned robot with all its samples
-(/vsr/results) and every finished generation's figures (/vsr/generation_stats). A
+/vsr/run_extras and /vsr/run_rules in bags recorded since each came: without them, the
+rules before them, LEGACY_RULES), every generation's bodies (/vsr/generation), every
+learned robot with all its samples (/vsr/results) and which of its episodes reported
+instability (/vsr/unstable, since 2026-12-20), and every finished generation's figures
+(/vsr/generation_stats). A
 resumed run republishes what it had: a copy counts once, and a copy that differs from
 the first in what the reader keeps of it is an error, since a run's messages are
 decided by its seed.
@@ -22,15 +24,26 @@ from rclpy.serialization import deserialize_message
 
 from vsr_evolution.core.run import GenerationStats, RunConfig
 from vsr_learner.job import LearningResult
-from vsr_msgs.msg import Generation, GenerationStats as StatsMsg, LearningResult as ResultMsg, Run, RunExtras
+from vsr_msgs.msg import (
+    Generation,
+    GenerationStats as StatsMsg,
+    LearningResult as ResultMsg,
+    Run,
+    RunExtras,
+    RunRules,
+    UnstableEpisodes,
+)
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import check, messages, type_hash
 from vsr_msgs_py.cdr import leading_fields
-from vsr_msgs_py.convert import body_from_msg, result_fields, run_fields
+from vsr_msgs_py.convert import body_from_msg, result_fields, run_fields, unstable_of
 
-TYPES = {topics.RUN: Run, topics.RUN_EXTRAS: RunExtras, topics.GENERATION: Generation, topics.RESULTS: ResultMsg,
-         topics.GENERATION_STATS: StatsMsg}
+TYPES = {topics.RUN: Run, topics.RUN_EXTRAS: RunExtras, topics.RUN_RULES: RunRules, topics.GENERATION: Generation,
+         topics.RESULTS: ResultMsg, topics.UNSTABLE: UnstableEpisodes, topics.GENERATION_STATS: StatsMsg}
 KEPT = ("none", "brains", "resume", "all")       # what a reader keeps of the results
+SETTINGS = {topics.RUN_EXTRAS: ("extra settings", RunExtras, {}),       # topic: (what, type, values without it)
+            topics.RUN_RULES: ("rules", RunRules, {"on_instability": "stop", "similar_ties": "index"})}
+LEGACY_RULES = SETTINGS[topics.RUN_RULES][2]    # a bag recorded before /vsr/run_rules: profile paper, and these
 
 
 @dataclass
@@ -41,6 +54,7 @@ class RunLog:
     learned: set = field(default_factory=set)        # (generation, robot) of every result
     results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult, as kept
     teachers: dict = field(default_factory=dict)     # (generation, robot) -> teacher indices
+    unstable: dict = field(default_factory=dict)     # (generation, robot) -> its unstable samples, where recorded
     stats: dict = field(default_factory=dict)        # generation -> GenerationStats
 
     def complete(self, generation: int) -> bool:
@@ -124,15 +138,19 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         msg = deserialize_message(data, Run)
         _keep(runs, msg.run, RunLog(msg.run, RunConfig(**run_fields(msg))), lambda a, b: a.config == b.config,
               f"settings of run {msg.run}")
-    extras: dict = {}           # the settings Run lacks (a bag recorded before RunExtras has none)
-    for _, _, data, _ in messages(bag, topics=[topics.RUN_EXTRAS]):
-        msg = deserialize_message(data, RunExtras)
-        if msg.run not in runs:
-            raise ValueError(f"{bag}: settings of run {msg.run!r} on {topics.RUN_EXTRAS}, but not on {topics.RUN}")
-        _keep(extras, msg.run, run_fields(msg), lambda a, b: a == b, f"extra settings of run {msg.run}")
-    for run_id, values in extras.items():
-        runs[run_id].config = replace(runs[run_id].config, **values)
-    for topic, _, data, _ in messages(bag, topics=[topics.GENERATION, topics.GENERATION_STATS, topics.RESULTS]):
+    for topic, (what, kind, without) in SETTINGS.items():      # the settings Run lacks, where recorded
+        given: dict = {}
+        for _, _, data, _ in messages(bag, topics=[topic]):
+            msg = deserialize_message(data, kind)
+            if msg.run not in runs:
+                raise ValueError(f"{bag}: {what} of run {msg.run!r} on {topic}, but not on {topics.RUN}")
+            _keep(given, msg.run, run_fields(msg), lambda a, b: a == b, f"{what} of run {msg.run}")
+        for run_id, log in runs.items():
+            log.config = replace(log.config, **given.get(run_id, without))
+        if topic == topics.RUN_RULES:
+            flagged = set(given)                # runs recorded with /vsr/unstable too
+    for topic, _, data, _ in messages(bag, topics=[topics.GENERATION, topics.GENERATION_STATS, topics.RESULTS,
+                                                   topics.UNSTABLE]):
         run_id, *numbers = leading_fields(data, 2 if topic == topics.RESULTS else 0)
         log = runs.get(run_id)
         if log is None:
@@ -143,7 +161,10 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
                 _store(log, deserialize_message(data, ResultMsg), brain=results == "brains")
             continue
         msg = deserialize_message(data, TYPES[topic])
-        if topic == topics.GENERATION:
+        if topic == topics.UNSTABLE:
+            _keep(log.unstable, (msg.generation, msg.robot), unstable_of(msg, log.config.evals), lambda a, b: a == b,
+                  f"unstable episodes of robot {msg.robot} of generation {msg.generation}")
+        elif topic == topics.GENERATION:
             bodies = [body_from_msg(b) for b in msg.bodies]
             _keep(log.bodies, msg.generation, bodies, lambda a, b: all(map(np.array_equal, a, b)),
                   f"bodies of generation {msg.generation}")
@@ -154,11 +175,19 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         missing = sorted(set(log.stats) - set(log.bodies))
         if missing:
             raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
+        if log.run in flagged:                  # a result whose flags were not recorded counts as not learned
+            for key in log.learned - log.unstable.keys():
+                log.learned.discard(key)
+                log.results.pop(key, None)
     if results == "resume":                      # now that the last complete generations are known
         last = {run_id: log.last_complete() for run_id, log in runs.items()}
         for _, _, data, _ in messages(bag, topics=[topics.RESULTS]):
-            run_id, generation = leading_fields(data, 1)
-            _store(runs[run_id], deserialize_message(data, ResultMsg), brain=generation < last[run_id])
+            run_id, generation, robot = leading_fields(data, 2)
+            if (generation, robot) in runs[run_id].learned:
+                _store(runs[run_id], deserialize_message(data, ResultMsg), brain=generation < last[run_id])
+    for log in runs.values():
+        for key, result in log.results.items():
+            log.results[key] = replace(result, unstable=log.unstable.get(key))
     return runs
 
 

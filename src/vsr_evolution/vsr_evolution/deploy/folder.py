@@ -1,6 +1,7 @@
 """A run's folder, its layout in one place: the bag, nodes.log, the files vsr-evolve
 writes too (generations.csv, result.json, run.log) and finished.json, which says that
 the bag, as its files are now, is a finished and whole bag of the run."""
+import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,8 @@ class RunFolder:
 
     def episodes(self) -> int:
         """The episodes of a run whose files are written (the last row of its generations.csv)."""
-        return int((self.path / GENERATIONS).read_text().splitlines()[-1].rsplit(",", 1)[1])
+        with open(self.path / GENERATIONS, newline="") as f:
+            return int(list(csv.DictReader(f))[-1]["episodes"])
 
     def finished_episodes(self, config: RunConfig) -> int | None:
         """The episodes of the run if its files are written and its bag is whole, None if

@@ -6,8 +6,9 @@ evals, n0, seed, ...) plus `out`, the folder of generations.csv, result.json and
 run.log (the same files as vsr-evolve's), `run_id` (default: a new random UUID), and
 `resume`: the bag of a run that was stopped, whose settings, run id and learned robots
 it takes and goes on from (the files at the end are those of an uninterrupted run).
-The run and its settings go out on /vsr/run and /vsr/run_extras, each generation's bodies on
-/vsr/generation, each accepted result on /vsr/results (the archive stores them), each
+The run and its settings go out on /vsr/run, /vsr/run_extras and /vsr/run_rules, each
+generation's bodies on /vsr/generation, each accepted result on /vsr/results (the archive
+stores them) and which of its episodes reported instability on /vsr/unstable, each
 finished generation's figures on /vsr/generation_stats, the progress on /vsr/status;
 all carry the run id, so runs that share a ROS domain do not mix. A job goes to a
 learner with a free slot (a full learner rejects it); the jobs of a learner that falls
@@ -49,7 +50,16 @@ from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_evolution.core.settings import config_of, settings
 from vsr_learner.job import LearningResult, episode_task
 from vsr_msgs.action import Learn
-from vsr_msgs.msg import Generation, GenerationStats, LearningResult as ResultMsg, Run, RunExtras, RunStatus
+from vsr_msgs.msg import (
+    Generation,
+    GenerationStats,
+    LearningResult as ResultMsg,
+    Run,
+    RunExtras,
+    RunRules,
+    RunStatus,
+    UnstableEpisodes,
+)
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
 from vsr_msgs_py.convert import (
@@ -58,9 +68,12 @@ from vsr_msgs_py.convert import (
     job_to_msg,
     result_fields,
     result_to_msg,
+    rules_to_msg,
     run_to_msg,
     stats_to_msg,
     task_to_msg,
+    unstable_of,
+    unstable_to_msg,
 )
 from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.logfile import FileLogger
@@ -117,12 +130,15 @@ class Manager(Node):
             self.trust.sign(run_to_msg(self.run_id, self.config)))
         self.create_publisher(RunExtras, topics.RUN_EXTRAS, topics.RUN_QOS).publish(
             self.trust.sign(extras_to_msg(self.run_id, self.config)))
+        self.create_publisher(RunRules, topics.RUN_RULES, topics.RUN_QOS).publish(
+            self.trust.sign(rules_to_msg(self.run_id, self.config)))
         self.stats_pub = self.create_publisher(GenerationStats, topics.GENERATION_STATS, topics.GENERATION_STATS_QOS)
         self.generation_pub = self.create_publisher(Generation, topics.GENERATION, topics.GENERATION_QOS)
         # Every result of the two generations kept is latched: an archive or recorder that
         # starts again (or late) gets them all.
-        self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS,
-                                                topics.latched(max(topics.RESULTS_QOS.depth, 2 * self.config.pop)))
+        results_qos = topics.latched(max(topics.RESULTS_QOS.depth, 2 * self.config.pop))
+        self.result_pub = self.create_publisher(ResultMsg, topics.RESULTS, results_qos)
+        self.unstable_pub = self.create_publisher(UnstableEpisodes, topics.UNSTABLE, results_qos)
         self.status_pub = self.create_publisher(RunStatus, topics.STATUS, topics.STATUS_QOS)
         self.lock = threading.Lock()              # the dispatcher's, taken by the executor and the evolution
         self.status_lock = threading.Lock()       # status goes out from two threads, the newest last
@@ -190,6 +206,8 @@ class Manager(Node):
             parents=[-1 if j.parent is None else j.parent for j in jobs])))
         for key, result in recorded.items():                  # the archive needs them again
             self.result_pub.publish(self.trust.sign(result_to_msg(result, self.run_id, self.log.teachers[key])))
+            if result.unstable is not None:
+                self.unstable_pub.publish(self.trust.sign(unstable_to_msg(result, self.run_id)))
         with self.lock:
             self.dispatcher.begin(jobs, recorded)
             self.done.clear()
@@ -297,10 +315,15 @@ class Manager(Node):
             try:
                 if msg is None or not msg.samples:
                     raise ValueError(answer.result.message if answer else "no answer")
-                if not self.trust.signed(msg, f"a result of learner {name}"):
+                unstable = answer.result.unstable
+                if not (self.trust.signed(msg, f"a result of learner {name}")
+                        and self.trust.signed(unstable, f"the unstable episodes of learner {name}")):
                     raise ValueError("its result is not signed with the deployment key")
-                result = LearningResult(**result_fields(msg, self.config.evals, self.dimension))
-                if msg.run != self.run_id or (result.generation, result.robot) != (job.generation, job.robot):
+                result = LearningResult(**result_fields(msg, self.config.evals, self.dimension),
+                                        unstable=unstable_of(unstable, self.config.evals))
+                if {msg.run, unstable.run} != {self.run_id} or {(result.generation, result.robot),
+                                                                 (unstable.generation, unstable.robot)} \
+                        != {(job.generation, job.robot)}:
                     raise ValueError(f"a result of robot {result.robot} of generation {result.generation} of run "
                                      f"{msg.run!r} does not answer the job")
             except ValueError as error:
@@ -326,6 +349,7 @@ class Manager(Node):
         """Keep a learned robot and publish it."""
         self.dispatcher.accept(result)
         self.result_pub.publish(msg)
+        self.unstable_pub.publish(self.trust.sign(unstable_to_msg(result, self.run_id)))
         self.count([result])
         self.hand_out()
         if self.dispatcher.complete():
@@ -351,7 +375,7 @@ class Manager(Node):
                 self.check(name, job, result, msg)
                 return
             self.verified += 1
-            q = future.result()
+            q, _ = future.result()
             if agrees(result.q[best], q):
                 self.accept(result, msg)
             else:

@@ -31,7 +31,7 @@ from vsr_msgs.msg import Run
 from vsr_msgs_py import topics
 from vsr_msgs_py.bag import BagWriter, qos_dict
 from vsr_msgs_py.cdr import leading_fields
-from vsr_msgs_py.convert import body_from_msg, result_fields
+from vsr_msgs_py.convert import body_from_msg, result_fields, unstable_of
 from vsr_msgs_py.interfaces import message_type
 from vsr_msgs_py.logfile import FileLogger
 from vsr_msgs_py.spin import run
@@ -41,11 +41,15 @@ from vsr_sim.body import validate
 SILENCE = 30.0               # seconds after which a recorder that has heard nothing of its run says so
 KEPT = 1000                  # messages of a topic that may wait for the recorder (a generation's results)
 FLUSH_PERIOD = 5.0           # seconds between flushes of the rest (heartbeats, status): little to lose
-FLUSH_AT_ONCE = {topics.RUN, topics.RUN_EXTRAS, topics.GENERATION, topics.RESULTS, topics.GENERATION_STATS}
+FLUSH_AT_ONCE = {topics.RUN, topics.RUN_EXTRAS, topics.RUN_RULES, topics.GENERATION, topics.RESULTS, topics.UNSTABLE,
+                 topics.GENERATION_STATS}
 SHARED = {topics.LEARNERS, topics.WORKERS}       # topics of nodes that serve any run
-# The uint32 fields after `run` that tell a run's end: a result's generation and robot, a
-# status's generation, generations, jobs done and total, the figures' generation.
-FOLLOWED = {topics.RUN: 0, topics.RUN_EXTRAS: 0, topics.RESULTS: 2, topics.STATUS: 4, topics.GENERATION_STATS: 1}
+# The uint32 fields after `run` that tell a run's end: a result's (and its unstable
+# episodes') generation and robot, a status's generation, generations, jobs done and total,
+# the figures' generation.
+FOLLOWED = {topics.RUN: 0, topics.RUN_EXTRAS: 0, topics.RUN_RULES: 0, topics.RESULTS: 2, topics.UNSTABLE: 2,
+            topics.STATUS: 4, topics.GENERATION_STATS: 1}
+SETTINGS = {topics.RUN_EXTRAS: "extra settings", topics.RUN_RULES: "rules"}    # besides Run: fixed for a run
 
 
 class Recorder(Node):
@@ -67,9 +71,10 @@ class Recorder(Node):
         self.bag = None if options.append and options.run else self.opened()
         self.held: list = []                        # (topic, data, info, fields) that came before the bag opened
         self.config = None                          # the recorded run's Run message, once heard
-        self.extras: dict[str, object] = {}         # run id -> its first RunExtras
-        self.has_extras = False                     # the recorded run's RunExtras recorded
+        self.extras: dict[tuple, object] = {}       # (topic of SETTINGS, run id) -> its first message
+        self.has_settings: set[str] = set()         # the topics of SETTINGS recorded for the recorded run
         self.robots: dict[int, set] = {}            # generation -> robots whose results are recorded
+        self.flagged: dict[int, set] = {}           # generation -> robots whose unstable episodes are recorded
         self.figures: set[int] = set()              # generations whose figures are recorded
         self.finished = False                       # its status of all jobs done recorded
         self.ended = False                          # the run is recorded to its end: nothing more goes in
@@ -139,9 +144,9 @@ class Recorder(Node):
                 raise ValueError(f"run {msg.run!r} has other settings already: a run's settings do not change")
             self.settings[msg.run] = known or (msg, RunShape.of(msg))
             return
-        if topic == topics.RUN_EXTRAS:
-            if self.extras.setdefault(msg.run, msg) != msg:
-                raise ValueError(f"run {msg.run!r} has other extra settings already: a run's settings do not change")
+        if topic in SETTINGS:
+            if self.extras.setdefault((topic, msg.run), msg) != msg:
+                raise ValueError(f"run {msg.run!r} has other {SETTINGS[topic]} already: a run's settings do not change")
             return
         shape = self.settings.get(getattr(msg, "run", None), (None, None))[1]
         if shape is None:
@@ -156,26 +161,29 @@ class Recorder(Node):
         elif topic == topics.RESULTS:
             shape.check_result(msg.generation, msg.robot)
             result_fields(msg, shape.evals, shape.dimension)
+        elif topic == topics.UNSTABLE:
+            shape.check_result(msg.generation, msg.robot)
+            unstable_of(msg, shape.evals)
 
     def follow(self, topic: str, data: bytes, numbers: tuple) -> None:
         """Close once the run's end is recorded: its last generation's figures, every robot
-        of it, the status of all jobs done and its extra settings (each topic comes in its
-        own order)."""
+        of it and its unstable episodes, the status of all jobs done and its other settings
+        (each topic comes in its own order)."""
         if topic == topics.RUN:
             self.config = deserialize_message(data, Run)
-        elif topic == topics.RUN_EXTRAS:
-            self.has_extras = True
-        elif topic == topics.RESULTS:
+        elif topic in SETTINGS:
+            self.has_settings.add(topic)
+        elif topic in (topics.RESULTS, topics.UNSTABLE):
             generation, robot = numbers
-            self.robots.setdefault(generation, set()).add(robot)
+            (self.robots if topic == topics.RESULTS else self.flagged).setdefault(generation, set()).add(robot)
         elif topic == topics.STATUS:
             *_, done, total = numbers
             self.finished |= done == total
         else:
             self.figures.add(numbers[0])
         last = self.config.gens - 1 if self.config else None
-        if self.finished and self.has_extras and last in self.figures \
-                and len(self.robots.get(last, ())) == self.config.pop:
+        if self.finished and self.has_settings == SETTINGS.keys() and last in self.figures \
+                and len(self.robots.get(last, ())) == len(self.flagged.get(last, ())) == self.config.pop:
             self.ended = True
             self.get_logger().info(f"run {self.only} is recorded to its end")
             self.on_end()
