@@ -7,7 +7,7 @@ from itertools import combinations
 import matplotlib.image
 import numpy as np
 import pytest
-from scipy.stats import kruskal, mannwhitneyu
+from scipy.stats import kruskal, mannwhitneyu, wilcoxon
 
 from vsr_evolution.analysis.evolution import RunSummary, analyze, median_iqr
 from vsr_evolution.analysis.stages import METHODS, Learning, Relearned, best_so_far, bo_effectiveness, potential
@@ -246,6 +246,11 @@ def test_the_later_stages_tests(tmp_path):
     assert rows["carry"]["p"] == "" and "every q* is the same" in rows["carry"]["note"]
     assert f"- on simple: H = {expected.statistic:.3g}, p = {expected.pvalue:.3g} (2 strategies, 6 runs)" in text
     assert "- on simple, its own task: re-learned below its co-evolution's q* in 6 of 6 runs" in text
+    paired = list(csv.DictReader(open(tmp_path / "potential_paired.csv")))
+    expected = wilcoxon(np.array(low + high) - 20.0)
+    assert [(r["source"], r["runs"]) for r in paired] == [("simple", "6")]
+    assert float(paired[0]["W"]) == expected.statistic and float(paired[0]["p"]) == expected.pvalue
+    assert float(paired[0]["median_difference"]) == np.median(np.array(low + high) - 20.0)
 
     rng = np.random.default_rng(5)
     level = {"No-BO": 0.0, "IL": 0.0, "SL": 10.0}
@@ -266,4 +271,14 @@ def test_the_later_stages_tests(tmp_path):
         ("No-BO", "SL"), ("IL", "SL")}
     assert "- after 4: SL > No-BO (U = 0" in text and "- after 6: SL > IL" in text
     assert [t["note"] for t in tests if t["task"] == "carry"] == []     # one method: no pair
+    paired = [t for t in csv.DictReader(open(tmp_path / "bo_effectiveness_paired.csv")) if t["task"] == "simple"]
+    assert [(t["iteration"], t["method_a"], t["method_b"], t["pairs"]) for t in paired] == [
+        (str(i), a, b, "8") for i in (4, 6) for a, b in combinations(METHODS, 2)]
+    for t in paired:               # pairs are (seed, robot): every method learned the same 8
+        i = int(t["iteration"]) - 1
+        expected = wilcoxon(curves[t["method_b"]][:, i] - curves[t["method_a"]][:, i])
+        assert float(t["W"]) == expected.statistic and float(t["p"]) == expected.pvalue
+    assert {(t["method_a"], t["method_b"]) for t in paired if t["significant"] == "True"} == {
+        ("No-BO", "SL"), ("IL", "SL")}
+    assert "- after 6, SL - IL: median difference" in text and "over 8 pairs" in text
     assert "carry:" in text and "- one method only: nothing to compare" in text

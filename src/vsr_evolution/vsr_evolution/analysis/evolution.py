@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.ticker import MaxNLocator
-from scipy.stats import false_discovery_control, mannwhitneyu
+from scipy.stats import false_discovery_control, mannwhitneyu, wilcoxon
 
 from vsr_evolution.analysis.style import paper_name, plt, save, strategy_colours
 from vsr_evolution.core.records import write_csv
@@ -130,11 +130,39 @@ def pairwise(groups: dict) -> list[dict]:
             result = mannwhitneyu(groups[a], groups[b], alternative="two-sided")
             row.update(U=float(result.statistic), p=float(result.pvalue))
         rows.append(row)
+    return adjusted(rows)
+
+
+def adjusted(rows: list[dict]) -> list[dict]:
+    """The rows with p_adjusted (Benjamini-Hochberg over the rows tested) and significant."""
     tested = [row for row in rows if row["p"] is not None]
     if tested:
         for row, p_adjusted in zip(tested, false_discovery_control([row["p"] for row in tested], method="bh")):
             row.update(p_adjusted=float(p_adjusted), significant=bool(p_adjusted < ALPHA))
     return rows
+
+
+def signed_rank_pairs(groups: dict) -> list[dict]:
+    """Two-sided Wilcoxon signed-rank test of every pair of `groups` (name: {unit: value}),
+    paired over the units both have, Benjamini-Hochberg over the pairs tested: rows of a,
+    b, pairs, W, p, median_difference (b - a), p_adjusted, significant, note. A pair of
+    fewer than MIN_RUNS units, or whose every difference is 0, is not tested."""
+    rows = []
+    for a, b in combinations(groups, 2):
+        units = sorted(groups[a].keys() & groups[b].keys())
+        difference = np.array([groups[b][u] - groups[a][u] for u in units])
+        row = dict(a=a, b=b, pairs=len(units), W=None, p=None,
+                   median_difference=float(np.median(difference)) if units else None, p_adjusted=None,
+                   significant=None, note="")
+        if len(units) < MIN_RUNS:
+            row["note"] = TOO_FEW
+        elif not difference.any():
+            row["note"] = "every pair is equal: nothing to test"
+        else:
+            result = wilcoxon(difference, alternative="two-sided")
+            row.update(W=float(result.statistic), p=float(result.pvalue))
+        rows.append(row)
+    return adjusted(rows)
 
 
 def _summary(by_task, tests) -> str:

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from scipy.stats import kruskal
 
-from vsr_evolution.analysis.evolution import ALPHA, MIN_RUNS, TOO_FEW, pairwise
+from vsr_evolution.analysis.evolution import ALPHA, MIN_RUNS, TOO_FEW, pairwise, signed_rank_pairs
 from vsr_evolution.analysis.style import paper_name, plt, save, strategy_colours
 from vsr_evolution.core.records import write_csv
 from vsr_sim.tasks import TASKS
@@ -46,6 +46,9 @@ CURVE_FIELDS = ("task", "method", "iteration", "median", "q1", "q3", "bodies")
 KRUSKAL_FIELDS = ("source", "target", "strategies", "runs", "H", "p", "note")
 PAIR_FIELDS = ("task", "iteration", "method_a", "method_b", "n_a", "n_b", "U", "p", "p_adjusted", "significant",
                "note")
+PAIRED_FIELDS = ("task", "iteration", "method_a", "method_b", "pairs", "W", "p", "median_difference", "p_adjusted",
+                 "significant", "note")
+RELEARNED_FIELDS = ("source", "runs", "W", "p", "median_difference", "note")
 
 
 def _order(tasks) -> list[str]:
@@ -85,6 +88,8 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
              for source in sources for target in targets]
     tests = [row for row in tests if row]
     paths.append(write_csv(out / "potential_tests.csv", KRUSKAL_FIELDS, tests))
+    relearned = [_relearned_row([r for r in runs if r.source == r.target == source], source) for source in sources]
+    paths.append(write_csv(out / "potential_paired.csv", RELEARNED_FIELDS, relearned))
     lines = ["## Potential and transfer", "",
              "The best body of each evolution run, its brain re-learned by IL from a random start. Median "
              "q* re-learned (runs), and in brackets the median q* of the same runs' co-evolution. Below each "
@@ -100,8 +105,13 @@ def potential(runs: list[Relearned], out: Path) -> tuple[list[Path], str]:
         lines += [""] + [f"- on {row['target']}: " + _said(row) for row in tests if row["source"] == source]
         own = [r for r in runs if r.source == r.target == source]
         if own:
+            row = next(row for row in relearned if row["source"] == source)
+            said = row["note"] if row["p"] is None else \
+                (f"Wilcoxon signed-rank W = {row['W']:g}, p = {row['p']:.3g}, median difference "
+                 f"{row['median_difference']:.2f}")
             lines.append(f"- on {source}, its own task: re-learned below its co-evolution's q* in "
-                         f"{sum(r.q_star < r.evolved_q_star for r in own)} of {len(own)} runs")
+                         f"{sum(r.q_star < r.evolved_q_star for r in own)} of {len(own)} runs ({said}; "
+                         f"potential_paired.csv)")
         lines.append("")
     return paths, "\n".join(lines)
 
@@ -123,6 +133,15 @@ def _kruskal(runs: list[Relearned], source: str, target: str) -> dict | None:
         result = kruskal(*groups)
         row.update(H=float(result.statistic), p=float(result.pvalue))
     return row
+
+
+def _relearned_row(own: list[Relearned], source: str) -> dict:
+    """The re-learned q* of bodies on their own task against their co-evolution's q*:
+    a two-sided Wilcoxon signed-rank test, paired by body (potential_paired.csv)."""
+    row = signed_rank_pairs({"evolved": {i: r.evolved_q_star for i, r in enumerate(own)},
+                             "relearned": {i: r.q_star for i, r in enumerate(own)}})[0]
+    return dict(source=source, runs=row["pairs"], W=row["W"], p=row["p"], median_difference=row["median_difference"],
+                note=row["note"])
 
 
 def _said(row: dict) -> str:
@@ -179,6 +198,8 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
     paths.insert(0, write_csv(out / "bo_effectiveness.csv", CURVE_FIELDS, rows))
     tests = [row for task in tasks for row in _pairs([b for b in learning if b.task == task], task, budget)]
     paths.insert(1, write_csv(out / "bo_effectiveness_tests.csv", PAIR_FIELDS, tests))
+    paired = [row for task in tasks for row in _signed_ranks([b for b in learning if b.task == task], task, budget)]
+    paths.insert(2, write_csv(out / "bo_effectiveness_paired.csv", PAIRED_FIELDS, paired))
     lines = ["## BO effectiveness", "",
              f"Fixed bodies, learned by No-BO (random samples), IL (BO from one random sample) and SL (BO from the "
              f"best n0 of the first {budget} samples of IL on the same body). Median best q so far over the bodies "
@@ -208,8 +229,32 @@ def bo_effectiveness(learning: list[Learning], budget: int, out: Path) -> tuple[
             lines.append(f"- not tested: {TOO_FEW}")
         elif not any(t["significant"] for t in mine):
             lines.append("- no pair differs significantly")
+        lines += ["", "Paired by body and seed (two-sided Wilcoxon signed-rank, Benjamini-Hochberg per iteration; "
+                      "bo_effectiveness_paired.csv):", ""]
+        for t in (t for t in paired if t["task"] == task):
+            said = t["note"] if t["p"] is None else \
+                (f"median difference {t['median_difference']:.2f} over {t['pairs']} pairs, W = {t['W']:g}, "
+                 f"p = {t['p']:.3g}, adjusted p = {t['p_adjusted']:.3g}"
+                 + (", significant" if t["significant"] else ""))
+            lines.append(f"- after {t['iteration']}, {t['method_b']} - {t['method_a']}: {said}")
         lines.append("")
     return paths, "\n".join(lines)
+
+
+def _signed_ranks(learning: list[Learning], task: str, budget: int) -> list[dict]:
+    """The methods' paired tests of a task's best q so far, after `budget` samples and at
+    the end: each body and seed learned by every method is one pair."""
+    curves = {method: (mine, best_so_far(mine)) for method in METHODS
+              if (mine := [b for b in learning if b.method == method])}
+    end = max(curve.shape[1] for _, curve in curves.values())
+    rows = []
+    for iteration in sorted({min(budget, end), end}):
+        at = {m: {(b.seed, b.robot): float(value) for b, value in zip(mine, curve[:, iteration - 1])
+                  if not np.isnan(value)}
+              for m, (mine, curve) in curves.items() if iteration <= curve.shape[1]}
+        rows += [dict(task=task, iteration=iteration, method_a=row.pop("a"), method_b=row.pop("b")) | row
+                 for row in signed_rank_pairs(at)]
+    return rows
 
 
 def _pairs(learning: list[Learning], task: str, budget: int) -> list[dict]:
