@@ -13,6 +13,7 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from ros_helpers import executable, key, output, signed, start, stop
+from test_tasks import FOLDING
 
 from vsr_learner.bo import BOSettings
 from vsr_learner.job import LearningJob, run_job
@@ -73,6 +74,13 @@ def test_learner_node(ros_context, executor):
         expected = run_job(JOB)
         assert np.array_equal(got["X"], expected.X) and np.array_equal(got["q"], expected.q)
         assert np.array_equal(got["X"][0], THETA)
+        # Its unstable episodes come signed with it: FOLDING's first one reports instability.
+        folding = LearningJob(0, 4, FOLDING, make_task("simple"), initial=(np.random.default_rng(7).random(301),),
+                              seed=5, settings=BOSettings(n_final=2, n_0=1), strategy="individual")
+        answer = learn(executor, client, job_to_msg(folding, "learner-test"), processes[1])
+        flags = answer.unstable
+        assert key().verify(flags) and (flags.run, flags.generation, flags.robot) == ("learner-test", 0, 4)
+        assert tuple(flags.samples) == run_job(folding).unstable and 0 in flags.samples
 
         # An unsigned or tampered job is rejected; a cancel is refused (anyone could send one).
         unsigned = job_to_msg(JOB, "learner-test")
