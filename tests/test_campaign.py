@@ -193,6 +193,19 @@ def test_folders_the_plan_does_not_name_are_strays(tmp_path):
                                                    tmp_path / "potential/steps/no-bo/seed1"]
 
 
+def test_a_folder_written_before_the_rules_keeps_the_rules_of_its_time(tmp_path):
+    campaign = preset("smoke")
+    campaign.save(tmp_path)
+    assert Campaign.saved(tmp_path) == campaign and campaign.budget["on_instability"] == "go-on"
+    old = campaign.as_dict()
+    old["budget"] = {k: v for k, v in old["budget"].items() if k not in ("profile", "on_instability", "similar_ties")}
+    (tmp_path / FILE).write_text(yaml.safe_dump(old, sort_keys=False))
+    resumed = Campaign.saved(tmp_path)
+    assert {k: resumed.budget[k] for k in ("profile", "on_instability", "similar_ties")} == {
+        "profile": "paper", "on_instability": "stop", "similar_ties": "index"}
+    assert all(r.config.on_instability == "stop" for r in resumed.runs())
+
+
 def test_a_campaign_file_reads_numbers_as_ros_does(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(GOOD | {"budget": {}}).replace("budget: {}", "budget: {il_sigma: 1e-3}"))

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from vsr_evolution.analysis.evolution import RunSummary, analyze
 from vsr_evolution.analysis.stages import Learning, Relearned, bo_effectiveness, potential
-from vsr_evolution.campaign.plan import FILE, Campaign, PlannedRun
+from vsr_evolution.campaign.plan import Campaign, PlannedRun
 from vsr_evolution.core.runlog import RunLog, read_run, read_runs
 
 Say = Callable[[str], None]
@@ -37,7 +37,7 @@ def analyze_campaign(folder: Path, out: Path | None = None, *, say: Say) -> Anal
     runs, each named by its run's folder, then its later stages' finished runs. A run whose
     bag is unreadable (killed: vsr-bag recover mends it) or not far enough yet is left out,
     and said so; a campaign file that cannot be read is a ValueError."""
-    campaign = Campaign.load(folder / FILE)
+    campaign = Campaign.saved(folder)
     plan = campaign.runs()
     out = out or folder / "analysis"
     runs = _run_summaries(_campaign_bags(folder, plan), say)

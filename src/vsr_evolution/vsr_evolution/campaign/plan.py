@@ -32,6 +32,7 @@ from pathlib import Path
 
 import yaml
 
+from vsr_evolution.core.profiles import LEGACY_RULES
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.settings import DEFAULTS, ros_yaml, typed
 from vsr_learner.strategies import STRATEGIES
@@ -105,6 +106,16 @@ class Campaign:
         except yaml.YAMLError as error:
             raise ValueError(f"{path} is not YAML: {error}") from None
         return parse(values, str(path))
+
+    @classmethod
+    def saved(cls, folder: Path) -> "Campaign":
+        """The campaign of a folder's FILE. Its budget lists every setting, so one without
+        the rules was written before they were settings: it keeps the rules of its time."""
+        campaign = cls.load(Path(folder) / FILE)
+        written = ros_yaml((Path(folder) / FILE).read_text())["budget"]
+        if "on_instability" not in written:
+            campaign = dataclasses.replace(campaign, budget=campaign.budget | LEGACY_RULES)
+        return campaign
 
     @classmethod
     def named(cls, what: str) -> "Campaign":

@@ -4,7 +4,8 @@
 
 Both profiles share the rules the paper is silent on and that follow the authors' code
 (an episode makes all its steps, Similar-* ties go to the fitter): those are RunConfig's
-`on_instability` and `similar_ties`, so that runs recorded before them replay.
+`on_instability` and `similar_ties`, so that runs recorded before them replay with
+LEGACY_RULES.
 """
 from dataclasses import dataclass
 from typing import Callable
@@ -12,6 +13,8 @@ from typing import Callable
 import numpy as np
 
 from vsr_evolution.core.genotype import mutate, mutate_voxels
+
+LEGACY_RULES = {"on_instability": "stop", "similar_ties": "index"}     # runs made before 2026-12-20 (paper)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 
+from vsr_evolution.core.profiles import LEGACY_RULES
 from vsr_evolution.core.run import GenerationStats, RunConfig
 from vsr_learner.job import LearningResult
 from vsr_msgs.msg import (
@@ -42,8 +43,7 @@ TYPES = {topics.RUN: Run, topics.RUN_EXTRAS: RunExtras, topics.RUN_RULES: RunRul
          topics.RESULTS: ResultMsg, topics.UNSTABLE: UnstableEpisodes, topics.GENERATION_STATS: StatsMsg}
 KEPT = ("none", "brains", "resume", "all")       # what a reader keeps of the results
 SETTINGS = {topics.RUN_EXTRAS: ("extra settings", RunExtras, {}),       # topic: (what, type, values without it)
-            topics.RUN_RULES: ("rules", RunRules, {"on_instability": "stop", "similar_ties": "index"})}
-LEGACY_RULES = SETTINGS[topics.RUN_RULES][2]    # a bag recorded before /vsr/run_rules: profile paper, and these
+            topics.RUN_RULES: ("rules", RunRules, LEGACY_RULES)}
 
 
 @dataclass

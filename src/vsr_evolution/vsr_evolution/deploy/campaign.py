@@ -26,7 +26,7 @@ def settled_campaign(name: str | None, out: Path | None, resume: Path | None) ->
             raise ValueError("give --out for a new campaign or --resume for one that was stopped, not both")
         if not (resume / FILE).exists():
             raise ValueError(f"{resume} is not a campaign's folder: it has no {FILE}")
-        campaign = Campaign.load(resume / FILE)
+        campaign = Campaign.saved(resume)
         other = name and campaign.diff(Campaign.named(name))
         if other:
             raise ValueError(f"{resume} is a campaign of other settings than {name} ({other}: the folder's first); "
