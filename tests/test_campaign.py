@@ -89,6 +89,10 @@ def test_runs_seed_first_with_their_folders():
     assert runs[3].config == RunConfig(task="carry", strategy="best-many", seed=0, pop=4, gens=2, evals=5, n0=2)
     assert runs[3].jobs == 8
     assert campaign(seeds=[7, 3]).seeds == (7, 3)
+    authors = campaign(budget={"pop": 4, "gens": 2, "evals": 5, "n0": 2, "profile": "authors",
+                               "on_instability": "stop"}).runs()
+    assert {(r.config.profile, r.config.on_instability, r.config.similar_ties) for r in authors} == {
+        ("authors", "stop", "fitness")}
 
 
 @pytest.mark.parametrize("changes, said", [
@@ -102,6 +106,7 @@ def test_runs_seed_first_with_their_folders():
     ({"budget": {"pop": "4"}}, "budget: parameter pop must be of type int"),
     ({"budget": {"seed": 3}}, "unknown budget key 'seed' (the campaign sets it per run)"),
     ({"budget": {"popsize": 3}}, "unknown budget key 'popsize'"),
+    ({"budget": {"profile": "gecco"}}, "budget: unknown profile 'gecco'; choose one of paper, authors"),
     ({"seeds": 0}, "seeds must be"),
     ({"seeds": [1, 1]}, "seeds must be"),
     ({"seeds": [True]}, "seeds must be"),

@@ -40,6 +40,8 @@ def test_vsr_evolve_names_bad_options(tmp_path):
     assert result.returncode == 2 and "unknown strategy 'best-two'" in result.stderr
     result = run("vsr-evolve", "--evals", "4", "--out", str(tmp_path), ok=False)
     assert result.returncode == 2 and "n_0 <= n_final" in result.stderr
+    result = run("vsr-evolve", "--on-instability", "halt", "--out", str(tmp_path), ok=False)
+    assert result.returncode == 2 and "on_instability must be one of go-on, stop, got 'halt'" in result.stderr
 
 
 def test_vsr_episode_prints_q():
