@@ -37,7 +37,8 @@ def run(task, strategy, seed, gens=GENS):
     best = LEVEL.get(strategy, 60.0) * (1 - np.exp(-np.arange(1, gens + 1) / 2)) \
         + rng.normal(0, 2, gens)
     generations = [GenerationStats(g, float(best[g]), float(best[g] * 0.6), float(10 - g + rng.random()),
-                                   POP_EPISODES * (g + 1), 0) for g in range(gens)]
+                                   POP_EPISODES * (g + 1), 0, None if seed == 3 else seed)   # 3: a bag of before
+                   for g in range(gens)]
     return RunSummary(f"{task}_{strategy}_{seed}", task, strategy, seed, float(best.max()), body(rng),
                       generations)
 
@@ -95,6 +96,7 @@ def test_runs_and_generations_tables(runs, out):
         assert float(row["active_rate"]) == active_rate(r.best_body)
         assert float(row["compactness"]) == compactness(r.best_body)
         assert int(row["generations"]) == GENS and int(row["episodes"]) == GENS * POP_EPISODES
+        assert row["unstable"] == ("" if r.seed == 3 else str(GENS * r.seed))     # not known: empty
     generations = read(out / "generations.csv")
     assert len(generations) == len(runs) * GENS
     first = generations[0]

@@ -159,6 +159,7 @@ def test_the_unstable_episodes_go_with_their_results_where_the_bag_has_them(tmp_
     log = read_run(write_bag(tmp_path / "killed", rules=[CONFIG], unstable=(2,)), results="resume")
     assert log.learned == {(0, i) for i in range(POP)} and log.last_complete() == 0
     assert all(r.unstable == (2,) for r in log.results.values())
+    assert log.unstable_in(0) == POP and read_run(bag, results="none").unstable_in(0) is None
 
 
 def one_robot_bag(path, config, q, rules: bool):

@@ -68,10 +68,10 @@ def analyze(runs: list[RunSummary], out: Path) -> list[Path]:
 # --- tables -------------------------------------------------------------------------
 
 RUN_FIELDS = ("name", "task", "strategy", "seed", "q_star", "active_rate", "compactness",
-              "generations", "episodes")
+              "generations", "episodes", "unstable")
 # not records.GENERATION_FIELDS: the rows of every run, without episodes
 RUN_GENERATION_FIELDS = ("name", "task", "strategy", "seed", "generation", "best_q", "median_q",
-                         "diversity")
+                         "diversity", "unstable")
 TEST_FIELDS = ("task", "strategy_a", "strategy_b", "n_a", "n_b", "U", "p", "p_adjusted",
                "significant", "note")
 
@@ -84,14 +84,16 @@ def _run_rows(runs) -> list[dict]:
         rows.append(dict(name=r.name, task=r.task, strategy=r.strategy, seed=r.seed,
                          q_star=float(r.q_star), active_rate=active_rate(body),
                          compactness=compactness(body), generations=len(r.generations),
-                         episodes=max((g.episodes for g in r.generations), default=0)))
+                         episodes=max((g.episodes for g in r.generations), default=0),
+                         unstable=None if any(g.unstable is None for g in r.generations)
+                         else sum(g.unstable for g in r.generations)))
     return rows
 
 
 def _write_generations(runs, path):
     rows = [dict(name=r.name, task=r.task, strategy=r.strategy, seed=r.seed,
                  generation=g.generation, best_q=float(g.best_q), median_q=float(g.median_q),
-                 diversity=float(g.diversity))
+                 diversity=float(g.diversity), unstable=g.unstable)
             for r in runs for g in sorted(r.generations, key=lambda g: g.generation)]
     return write_csv(path, RUN_GENERATION_FIELDS, rows)
 

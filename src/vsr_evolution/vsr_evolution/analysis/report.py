@@ -6,7 +6,7 @@ unfinished, it tells `say` a line at a time.
 """
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from vsr_evolution.analysis.evolution import RunSummary, analyze
@@ -88,7 +88,8 @@ def _run_summary(name: str, log: RunLog) -> RunSummary:
         raise ValueError(f"{name}: no generation is complete")
     generation, robot = log.best
     return RunSummary(name, log.config.task, log.config.strategy, log.config.seed, log.stats[generation].best_q,
-                      log.bodies[generation][robot], [log.stats[g] for g in range(last + 1)])
+                      log.bodies[generation][robot],
+                      [replace(log.stats[g], unstable=log.unstable_in(g)) for g in range(last + 1)])
 
 
 def _finished_runs(folder: Path, plan: list[PlannedRun], stage: str, results: str,

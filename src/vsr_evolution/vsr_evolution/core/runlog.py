@@ -55,6 +55,14 @@ class RunLog:
     results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult, as kept
     teachers: dict = field(default_factory=dict)     # (generation, robot) -> teacher indices
     unstable: dict = field(default_factory=dict)     # (generation, robot) -> its unstable samples, where recorded
+    flagged: bool = False                            # the bag records every result's unstable samples
+
+    def unstable_in(self, generation: int) -> int | None:
+        """The episodes of a complete generation that reported instability (None if the bag
+        was recorded before it said)."""
+        if not self.flagged:
+            return None
+        return sum(len(self.unstable[generation, robot]) for robot in range(self.config.pop))
     stats: dict = field(default_factory=dict)        # generation -> GenerationStats
 
     def complete(self, generation: int) -> bool:
@@ -175,7 +183,8 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         missing = sorted(set(log.stats) - set(log.bodies))
         if missing:
             raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
-        if log.run in flagged:                  # a result whose flags were not recorded counts as not learned
+        log.flagged = log.run in flagged
+        if log.flagged:                         # a result whose flags were not recorded counts as not learned
             for key in log.learned - log.unstable.keys():
                 log.learned.discard(key)
                 log.results.pop(key, None)
