@@ -128,6 +128,6 @@ def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
         assert time.monotonic() < deadline, "no progress line"
     assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, manager, 2 + 2
     launcher.send_signal(signal.SIGINT)
-    assert launcher.wait(timeout=60) == 130
-    assert "interrupted: stopping the nodes" in output(launcher)
+    code, said = launcher.wait(timeout=60), output(launcher)
+    assert code == 130 and "interrupted: stopping the nodes" in said, (code, said, (tmp_path / "nodes.log").read_text())
     assert processes_on_domain(ros_domain) == {}
