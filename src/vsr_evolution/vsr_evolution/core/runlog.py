@@ -55,14 +55,13 @@ class RunLog:
     results: dict = field(default_factory=dict)      # (generation, robot) -> LearningResult, as kept
     teachers: dict = field(default_factory=dict)     # (generation, robot) -> teacher indices
     unstable: dict = field(default_factory=dict)     # (generation, robot) -> its unstable samples, where recorded
-    flagged: bool = False                            # the bag records every result's unstable samples
+    flagged: bool = False                            # recorded with /vsr/run_rules, so with /vsr/unstable
 
     def unstable_in(self, generation: int) -> int | None:
         """The episodes of a complete generation that reported instability (None if the bag
-        was recorded before it said)."""
-        if not self.flagged:
-            return None
-        return sum(len(self.unstable[generation, robot]) for robot in range(self.config.pop))
+        does not say for all its robots: recorded, or begun, before /vsr/unstable)."""
+        flags = [self.unstable.get((generation, robot)) for robot in range(self.config.pop)]
+        return None if None in flags else sum(map(len, flags))
     stats: dict = field(default_factory=dict)        # generation -> GenerationStats
 
     def complete(self, generation: int) -> bool:
@@ -184,9 +183,10 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         if missing:
             raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
         log.flagged = log.run in flagged
-        if log.flagged:                         # a result whose flags were not recorded counts as not learned
-            for key in log.learned - log.unstable.keys():
-                log.learned.discard(key)
+        if log.flagged:     # a result of the last complete generation or later without its flags (the
+            last = log.last_complete()          # recorder killed between the two) counts as not learned;
+            for key in [k for k in log.learned - log.unstable.keys() if k[0] >= last]:
+                log.learned.discard(key)        # earlier ones are of a run begun before /vsr/unstable
                 log.results.pop(key, None)
     if results == "resume":                      # now that the last complete generations are known
         last = {run_id: log.last_complete() for run_id, log in runs.items()}

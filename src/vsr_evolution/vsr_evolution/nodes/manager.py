@@ -229,6 +229,9 @@ class Manager(Node):
         if bodies is not None and not all(np.array_equal(b, j.body) for b, j in zip(bodies, jobs)):
             raise RuntimeError(f"generation {generation} of the bag has other bodies than this run's settings "
                                f"and seed give")
+        if not self.log.flagged and generation >= self.silent_below:
+            return {}       # a bag of before /vsr/unstable: what goes out again is learned again (the same
+                            # results), so that every result goes with its unstable episodes, as the recorder awaits
         return {(j.generation, j.robot): self.log.results[j.generation, j.robot] for j in jobs
                 if (j.generation, j.robot) in self.log.results}
 
