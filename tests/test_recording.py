@@ -204,3 +204,46 @@ def test_bad_bags_are_named(tmp_path, damage, problem, on_resume):
         assert result.returncode in (1, 2) and expected in result.stderr, (command, result.stderr)
         assert "Traceback" not in result.stderr
 
+
+
+def legacy_copy(bag, out, last: int, kept: int):
+    """`bag` as a bag of before 2026-12-20 of a run killed in generation `last`: without
+    /vsr/run_rules and /vsr/unstable, with `kept` robots of that generation and no status
+    or figures of it."""
+    from vsr_msgs_py.bag import BagWriter, messages
+    from vsr_msgs_py.cdr import leading_fields
+
+    with BagWriter(out) as copy:
+        added = set()
+        for topic, kind, data, log_time in messages(bag):
+            numbers = leading_fields(data, 2)[1:] if topic in (topics.RESULTS, topics.GENERATION_STATS) else ()
+            if topic in (topics.RUN_RULES, topics.UNSTABLE, topics.STATUS) \
+                    or (numbers and numbers[0] == last and (topic == topics.GENERATION_STATS or numbers[1] >= kept)):
+                continue
+            if topic not in added:
+                copy.add_topic(topic, kind)
+                added.add(topic)
+            copy.write(topic, data, log_time)
+
+
+@pytest.mark.slow
+def test_a_run_recorded_before_the_unstable_flags_resumes_to_its_end(tmp_path, ros_domain):
+    """Resumed, a bag of before /vsr/run_rules goes on under the rules of its time and ends
+    with the files of the uninterrupted run: its last generation is learned again, so that
+    the recorder gets every last robot's flags and closes. The counts of the generations
+    replayed from the bag are not known (empty)."""
+    reference = tmp_path / "reference"
+    old_rules = ("--on-instability", "stop", "--similar-ties", "index")
+    run("vsr-launch", *SETTINGS, "--gens", "3", "--strategy", "similar-many", "--seed", "4", *old_rules,
+        "--out", reference)
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    legacy_copy(reference / "bag", legacy / "bag", last=2, kept=1)
+    resumed = run("vsr-launch", "--resume", legacy, "--workers", "2")
+    assert "resuming run" in resumed.stdout
+    assert (legacy / "result.json").read_text().replace('"unstable_episodes": null', '"unstable_episodes": 0') \
+        == (reference / "result.json").read_text()
+    rows = [line.rsplit(",", 1) for line in (legacy / "generations.csv").read_text().splitlines()]
+    assert rows == [line.rsplit(",", 1)[:1] + [count] for line, count in
+                    zip((reference / "generations.csv").read_text().splitlines(), ("unstable", "", "", "0"))]
+    assert run("vsr-bag", "check", legacy / "bag").returncode == 0

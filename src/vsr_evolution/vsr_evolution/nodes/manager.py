@@ -125,6 +125,8 @@ class Manager(Node):
         self.replayed = 0                      # jobs taken from the bag of a resumed run
         # Generations before it are replayed silently from the bag: no one inherits from them.
         self.silent_below = self.log.last_complete() if self.log else 0
+        if self.log and not self.log.flagged:    # a bag of before /vsr/unstable: see `recorded`
+            self.silent_below = max(self.silent_below - 1, 0)
         self.trust = Trust(self, options.key)
         self.create_publisher(Run, topics.RUN, topics.RUN_QOS).publish(
             self.trust.sign(run_to_msg(self.run_id, self.config)))
@@ -229,9 +231,9 @@ class Manager(Node):
         if bodies is not None and not all(np.array_equal(b, j.body) for b, j in zip(bodies, jobs)):
             raise RuntimeError(f"generation {generation} of the bag has other bodies than this run's settings "
                                f"and seed give")
-        if not self.log.flagged and generation >= self.silent_below:
-            return {}       # a bag of before /vsr/unstable: what goes out again is learned again (the same
-                            # results), so that every result goes with its unstable episodes, as the recorder awaits
+        if not self.log.flagged and generation == self.config.gens - 1:
+            return {}       # a bag of before /vsr/unstable: the last generation is learned again (the same
+                            # results) for the flags the recorder awaits; its teachers' generation goes out again
         return {(j.generation, j.robot): self.log.results[j.generation, j.robot] for j in jobs
                 if (j.generation, j.robot) in self.log.results}
 
