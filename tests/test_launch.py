@@ -129,5 +129,7 @@ def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
     assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, manager, 2 + 2
     launcher.send_signal(signal.SIGINT)
     code, said = launcher.wait(timeout=60), output(launcher)
-    assert code == 130 and "interrupted: stopping the nodes" in said, (code, said, (tmp_path / "nodes.log").read_text())
+    if code != 130:                       # printed, so the report shows it whole (an assertion's text is cut)
+        print(said, (tmp_path / "nodes.log").read_text(), sep="\n")
+    assert code == 130 and "interrupted: stopping the nodes" in said
     assert processes_on_domain(ros_domain) == {}
