@@ -61,7 +61,7 @@ class RunConfig:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
         if not self.il_sigma >= 0:
             raise ValueError(f"il_sigma must be >= 0, got {self.il_sigma!r}")
-        self.bo_settings()      # n0 <= evals
+        self.bo_settings(1)     # n0 <= evals
         make_task(self.task, self.distance_inputs_always, offset=(0, 0))       # a known task
         if isinstance(self.teacher_samples, bool) or not isinstance(self.teacher_samples, int) \
                 or not (self.teacher_samples == 0 or self.n0 <= self.teacher_samples <= self.evals):
@@ -94,7 +94,7 @@ class RunConfig:
         """The run's method profile; ValueError for an unknown one."""
         return profile(self.profile)
 
-    def bo_settings(self, generation: int = 1) -> BOSettings:
+    def bo_settings(self, generation: int) -> BOSettings:
         """BO's budget for a generation's jobs: n0 random samples before BO in generation 0
         (the authors' profile: 1), and n0 inherited ones after it."""
         first = self.rules().first_random if generation == 0 else None

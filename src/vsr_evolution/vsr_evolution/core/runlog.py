@@ -145,17 +145,16 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         msg = deserialize_message(data, Run)
         _keep(runs, msg.run, RunLog(msg.run, RunConfig(**run_fields(msg))), lambda a, b: a.config == b.config,
               f"settings of run {msg.run}")
-    for topic, (what, kind, without) in SETTINGS.items():      # the settings Run lacks, where recorded
-        given: dict = {}
+    given: dict = {topic: {} for topic in SETTINGS}          # the settings Run lacks, where recorded
+    for topic, (what, kind, without) in SETTINGS.items():
         for _, _, data, _ in messages(bag, topics=[topic]):
             msg = deserialize_message(data, kind)
             if msg.run not in runs:
                 raise ValueError(f"{bag}: {what} of run {msg.run!r} on {topic}, but not on {topics.RUN}")
-            _keep(given, msg.run, run_fields(msg), lambda a, b: a == b, f"{what} of run {msg.run}")
+            _keep(given[topic], msg.run, run_fields(msg), lambda a, b: a == b, f"{what} of run {msg.run}")
         for run_id, log in runs.items():
-            log.config = replace(log.config, **given.get(run_id, without))
-        if topic == topics.RUN_RULES:
-            flagged = set(given)                # runs recorded with /vsr/unstable too
+            log.config = replace(log.config, **given[topic].get(run_id, without))
+            log.flagged |= topic == topics.RUN_RULES and run_id in given[topic]   # with /vsr/unstable too
     for topic, _, data, _ in messages(bag, topics=[topics.GENERATION, topics.GENERATION_STATS, topics.RESULTS,
                                                    topics.UNSTABLE]):
         run_id, *numbers = leading_fields(data, 2 if topic == topics.RESULTS else 0)
@@ -182,7 +181,6 @@ def read_runs(bag: Path, results: str = "all") -> dict[str, RunLog]:
         missing = sorted(set(log.stats) - set(log.bodies))
         if missing:
             raise ValueError(f"{bag}: run {log.run} has figures but no bodies of generations {missing}")
-        log.flagged = log.run in flagged
         if log.flagged:     # a result of the last complete generation or later without its flags (the
             last = log.last_complete()          # recorder killed between the two) counts as not learned;
             for key in [k for k in log.learned - log.unstable.keys() if k[0] >= last]:

@@ -326,9 +326,9 @@ class Manager(Node):
                     raise ValueError("its result is not signed with the deployment key")
                 result = LearningResult(**result_fields(msg, self.config.evals, self.dimension),
                                         unstable=unstable_of(unstable, self.config.evals))
-                if {msg.run, unstable.run} != {self.run_id} or {(result.generation, result.robot),
-                                                                 (unstable.generation, unstable.robot)} \
-                        != {(job.generation, job.robot)}:
+                answers = (self.run_id, job.generation, job.robot)
+                if (msg.run, msg.generation, msg.robot) != answers \
+                        or (unstable.run, unstable.generation, unstable.robot) != answers:
                     raise ValueError(f"a result of robot {result.robot} of generation {result.generation} of run "
                                      f"{msg.run!r} does not answer the job")
             except ValueError as error:
