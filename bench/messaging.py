@@ -34,7 +34,7 @@ def fake_workers(names: list[str]) -> None:
     from rclpy.signals import SignalHandlerOptions
 
     from vsr_msgs_py.signing import key_of
-    from vsr_msgs_py.spin import stop_on_signals
+    from vsr_msgs_py.spin import signals_shut_down
     from vsr_sim import worker_node
 
     class Arena:                    # an episode that costs nothing: only the messaging is timed
@@ -55,14 +55,14 @@ def fake_workers(names: list[str]) -> None:
             return super().on_evaluate(request, response)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    stop_on_signals()                              # as the nodes stop (rclpy's handler once left one spinning)
     executor = SingleThreadedExecutor()            # as each worker's own
     for name in names:
         executor.add_node(Worker(argparse.Namespace(name=name, key=key_of())))
-    try:
-        executor.spin()
-    except Exception:
-        pass
+    with signals_shut_down(watchdog=True):         # as the nodes stop (rclpy's handler once left one spinning)
+        try:
+            executor.spin()
+        except Exception:
+            pass
 
 
 @dataclass

@@ -3,9 +3,11 @@ on a real pool of nodes, killed in a later stage and resumed, against vsr-evolve
 import contextlib
 import json
 import os
+import pty
 import re
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -407,14 +409,15 @@ def test_the_runs_in_flight_at_the_kill_go_on_from_their_bags(killed_and_resumed
 def test_the_campaign_starts_a_killed_learner_again(killed_and_resumed):
     """SIGKILLed while the resumed session learns: its pool starts another (1 of 5 restarts)."""
     assert any("vsr-learner" in command for command in killed_and_resumed.killed), "no learner was killed"
-    assert "learner 0 ended (exit -9); starting another (1 of 5)" in killed_and_resumed.said, killed_and_resumed.said
+    said = killed_and_resumed.said
+    assert "learner 0 ended (killed by SIGKILL); starting another (1 of 5)" in said, said
 
 
 @pytest.mark.slow
 def test_the_campaign_starts_a_killed_worker_again(killed_and_resumed):
     """SIGKILLed while the resumed session learns: its pool starts another (1 of 5 restarts)."""
     assert any("vsr-worker" in command for command in killed_and_resumed.killed), "no worker was killed"
-    assert re.search(r"worker \d ended \(exit -9\); starting another \(1 of 5\)", killed_and_resumed.said), \
+    assert re.search(r"worker \d ended \(killed by SIGKILL\); starting another \(1 of 5\)", killed_and_resumed.said), \
         killed_and_resumed.said
 
 
@@ -526,3 +529,24 @@ def test_a_finished_runs_bag_is_read_again_only_once_its_files_change(killed_and
             out.finished_episodes(first.config)      # changed: read again
     assert out.finished_episodes(first.config) == out.episodes()
     assert out.marked(first.config)      # marked again, as its files are now
+
+
+def test_the_bar_shows_in_a_terminal_of_unknown_width(monkeypatch):
+    master, terminal = pty.openpty()              # a new pseudo-terminal reports 0 columns
+    os.set_blocking(master, False)
+    with os.fdopen(terminal, "w") as stderr:
+        monkeypatch.setattr(sys, "stderr", stderr)
+        bar = campaign_cli.Bar()
+        bar(CampaignStatus(runs_done=1, runs_total=2, jobs_done=4, jobs_total=10, episodes=20, elapsed=5.0,
+                           eta=7.0), None)
+        bar.close()
+    shown = os.read(master, 4096).decode()
+    assert "4/10 robots, runs 1/2 (0 in flight), episodes 20" in shown and ", ," not in shown, shown
+
+
+def test_an_unknown_campaign_lists_the_presets(tmp_path):
+    result = subprocess.run([executable("vsr-campaign"), "nosuchpreset", "--out", str(tmp_path / "c")],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and f"'nosuchpreset' is neither a campaign file nor a preset " \
+        f"({', '.join(PRESETS)})" in result.stderr, result.stderr
+    assert not (tmp_path / "c").exists()

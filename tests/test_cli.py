@@ -38,10 +38,23 @@ def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
 def test_vsr_evolve_names_bad_options(tmp_path):
     result = run("vsr-evolve", "--strategy", "best-two", "--out", str(tmp_path), ok=False)
     assert result.returncode == 2 and "unknown strategy 'best-two'" in result.stderr
-    result = run("vsr-evolve", "--evals", "4", "--out", str(tmp_path), ok=False)
-    assert result.returncode == 2 and "n_0 <= n_final" in result.stderr
+    result = run("vsr-evolve", "--evals", "2", "--task", "swim", "--out", str(tmp_path), ok=False)
+    assert result.returncode == 2 and "n0 must be at most evals" in result.stderr and "unknown task 'swim'" \
+        in result.stderr
     result = run("vsr-evolve", "--on-instability", "halt", "--out", str(tmp_path), ok=False)
     assert result.returncode == 2 and "on_instability must be one of go-on, stop, got 'halt'" in result.stderr
+
+
+def test_vsr_evolve_replaces_nothing_unless_told(tmp_path):
+    (tmp_path / "generations.csv").write_text("hours of work\n")
+    refused = run("vsr-evolve", *RUN, "--out", str(tmp_path), ok=False)
+    assert refused.returncode == 2 and f"--out {tmp_path} is not empty (generations.csv)" in refused.stderr
+    assert "--overwrite" in refused.stderr and "--resume" not in refused.stderr
+    assert (tmp_path / "generations.csv").read_text() == "hours of work\n"
+    run("vsr-evolve", *RUN, "--out", str(tmp_path), "--overwrite")
+    assert (tmp_path / "generations.csv").read_text().startswith("generation,best_q")
+    (tmp_path / "file").write_text("")
+    assert "is a file, not a folder" in run("vsr-evolve", "--out", str(tmp_path / "file"), ok=False).stderr
 
 
 def test_vsr_episode_prints_q():

@@ -39,8 +39,10 @@ ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "4", "--gens", "3
         "--n0", "2", "--seed", "8"]
 # The attacked run, smaller than ARGS (of vsr-evolve too): attacked as generation 1 starts, with a
 # generation to learn after the kills.
-ATTACKED = RunConfig(task="steps", strategy="best-many", pop=3, gens=3, evals=3, n0=2, seed=8)
-ATTACKED_ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "3", "--gens", "3", "--evals", "3",
+# 6 samples a body: a run of a few seconds can end before the attacker, whose node starts
+# with all of the system's on two cores, has found the manager.
+ATTACKED = RunConfig(task="steps", strategy="best-many", pop=3, gens=3, evals=6, n0=2, seed=8)
+ATTACKED_ARGS = ["--task", "steps", "--strategy", "best-many", "--pop", "3", "--gens", "3", "--evals", "6",
                  "--n0", "2", "--seed", "8"]
 BAD_NAMES = ("bad name!", "", "123abc", "/" + "x" * 250)
 
@@ -119,7 +121,7 @@ def attacked(tmp_path_factory, module_domain) -> Attacked:
         publishers = {}
         try:
             deadline = time.monotonic() + 300
-            while not status or status[-1].jobs_done < ATTACKED.pop:    # generation 1 starts: teachers are asked for
+            while not (runs and status) or status[-1].jobs_done < ATTACKED.pop:   # generation 1: teachers are asked for
                 executor.spin_once(timeout_sec=0.05)
                 assert time.monotonic() < deadline and launcher.poll() is None, output(launcher)
             other = Key.load(new_key(folder / "another-run-key"))
@@ -183,7 +185,7 @@ def test_a_sigkilled_recorder_is_started_again(attacked):
 def test_a_keyed_senders_status_is_printed_as_it_comes(attacked):
     """The keyed sender's status of no jobs and infinite times: one of the run's own nodes
     could say it, and vsr-launch prints it without failing."""
-    assert "jobs 0/0" in attacked.said and "elapsed ?, ETA ?" in attacked.said, attacked.said
+    assert "jobs 0/0" in attacked.said and "elapsed -, ETA -" in attacked.said, attacked.said
 
 
 @pytest.mark.slow

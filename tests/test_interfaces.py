@@ -44,15 +44,14 @@ PUBLISHER = textwrap.dedent(f"""
     from rclpy.signals import SignalHandlerOptions
     from vsr_msgs.msg import Body, Heartbeat, Task
     from vsr_msgs_py.convert import body_to_msg
-    from vsr_msgs_py.spin import stop_on_signals, until_shutdown
+    from vsr_msgs_py.spin import signals_shut_down, until_shutdown
     from vsr_sim.body import parse
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    stop_on_signals()
     node = rclpy.create_node("body_publisher")
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_publisher(Body, "test_body", qos).publish(
         body_to_msg(parse("{WALKER}")))
-    with until_shutdown(rclpy.get_default_context()):
+    with signals_shut_down(watchdog=True), until_shutdown(rclpy.get_default_context()):
         rclpy.spin(node)
 """)
 

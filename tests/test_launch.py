@@ -1,6 +1,7 @@
 """Starting and stopping the system as a user does: a params file, bad settings, Ctrl-C.
 (A head host and nodes on other hosts: test_hosts.py.)"""
 import json
+import os
 import signal
 import subprocess
 import time
@@ -58,6 +59,54 @@ def test_bad_params_file_is_named(tmp_path, text, problem):
     result = run("vsr-launch", "--params-file", str(params), "--out", str(tmp_path / "out"))
     assert result.returncode == 2 and problem in result.stderr, result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_vsr_launch_names_every_error_before_it_starts(tmp_path):
+    out = tmp_path / "new"
+    result = subprocess.run([executable("vsr-launch"), "--task", "swim", "--evals", "2", "--key",
+                             str(tmp_path / "nokey"), "--learners", "-1", "--out", str(out)],
+                            capture_output=True, text=True, timeout=120, env=os.environ | {"ROS_DOMAIN_ID": "abc"})
+    assert result.returncode == 2 and "5 errors" in result.stderr, result.stderr
+    for error in ("unknown task 'swim'", "n0 must be at most evals", "--learners, --workers and --slots must be >= 0",
+                  f"cannot read a deployment key from {tmp_path / 'nokey'}", "ROS_DOMAIN_ID must be an integer"):
+        assert error in result.stderr, result.stderr
+    assert not out.exists() and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("domain,problem", [("233", "ROS_DOMAIN_ID 233 is above 232"),
+                                            ("x1", "ROS_DOMAIN_ID must be an integer")])
+@pytest.mark.parametrize("command", [["vsr-launch", "--out", "{out}"], ["vsr-campaign", "smoke", "--out", "{out}"],
+                                     ["vsr-worker", "--key", "{key}"]])
+def test_a_domain_rclpy_or_fast_dds_would_refuse_is_named_first(tmp_path, domain, problem, command):
+    out, key = tmp_path / "out", tmp_path / "key"
+    key.write_text("00" * 32)
+    args = [executable(command[0])] + [arg.format(out=out, key=key) for arg in command[1:]]
+    result = subprocess.run(args, capture_output=True, text=True, timeout=120,
+                            env=os.environ | {"ROS_DOMAIN_ID": domain})
+    assert result.returncode == 2 and problem in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not out.exists()
+
+
+def test_vsr_launch_replaces_nothing_unless_told(tmp_path):
+    (tmp_path / "generations.csv").write_text("hours of work\n")
+    refused = run("vsr-launch", "--out", str(tmp_path))
+    assert refused.returncode == 2 and f"--out {tmp_path} is not empty (generations.csv)" in refused.stderr
+    assert f"--resume {tmp_path}" in refused.stderr and "--overwrite" in refused.stderr
+    assert (tmp_path / "generations.csv").read_text() == "hours of work\n"
+
+
+@pytest.mark.slow
+def test_vsr_launch_overwrite_replaces_the_run(tmp_path):
+    params = tmp_path / "run.yaml"
+    params.write_text(RUN_YAML)
+    out = tmp_path / "launch"
+    first = run("vsr-launch", "--params-file", str(params), "--out", str(out), "--workers", "1")
+    assert first.returncode == 0, first.stderr
+    (out / "result.json").write_text("edited")
+    again = run("vsr-launch", "--params-file", str(params), "--out", str(out), "--workers", "1", "--overwrite")
+    assert again.returncode == 0, again.stderr + (out / "nodes.log").read_text()
+    assert json.loads((out / "result.json").read_text())["seed"] == 3
+    assert "results in" in again.stdout and (out / "finished.json").exists()
 
 
 def test_string_parameters_are_quoted_for_ros():

@@ -3,6 +3,7 @@ after SIGKILL, and resumed to the files of an uninterrupted run."""
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import time
@@ -75,6 +76,8 @@ def test_replay_robot_gives_the_recorded_q_and_draws_it(runs, tmp_path):
         assert image.n_frames > 50
     other = run("vsr-replay", "robot", runs / "b" / "bag", "--generation", 0, "--rank", 2)
     assert "identical" in other.stdout
+    missing = run("vsr-replay", "robot", runs / "b" / "bag", "--generation", 7, ok=False)
+    assert missing.returncode == 2 and "Traceback" not in missing.stderr, missing.stderr
 
 
 @pytest.mark.slow
@@ -112,13 +115,15 @@ def flushed(bag, topic):
 @pytest.mark.slow
 def test_killed_run_is_recovered_and_resumed_to_the_same_files(tmp_path, ros_domain):
     reference = tmp_path / "reference"
-    run("vsr-evolve", *SETTINGS[:-2], "--gens", "3", "--strategy", "similar-many", "--seed", "5", "--out", reference)
+    # 6 samples a body, not 3: a run of a few seconds can end before the launcher, starting
+    # every node at once on two cores, has found its manager and heard its status.
+    settings = [*SETTINGS[:-2], "--gens", "3", "--strategy", "similar-many", "--seed", "5", "--evals", "6"]
+    run("vsr-evolve", *settings, "--out", reference)
     out = tmp_path / "killed"
-    launcher = start([executable("vsr-launch"), *SETTINGS, "--gens", "3", "--strategy", "similar-many",
-                      "--seed", "5", "--out", str(out)], pipe=True)
+    launcher = start([executable("vsr-launch"), *settings, *SETTINGS[-2:], "--out", str(out)], pipe=True)
     deadline = time.monotonic() + 600
     for line in launcher.stdout:           # killed in generation 2, after a job of it is done
-        if line.startswith("generation 2/3, jobs 4/9"):
+        if re.match(r"generation 2/3, jobs [45]/9", line):
             break
         assert time.monotonic() < deadline and launcher.poll() is None, "the run did not get there"
     else:

@@ -160,13 +160,20 @@ def test_fixed_bodies_without_bo_are_random_samples():
     ({"teacher_samples": 1, "n0": 2, "evals": 4}, r"teacher_samples must be 0 \(all\) or in n0..evals = 2..4"),
     ({"task": "swim"}, "unknown task"),
     ({"strategy": "best"}, "unknown strategy"),
-    ({"n0": 9, "evals": 8}, "n_0 <= n_final"),
+    ({"n0": 9, "evals": 8}, "n0 must be at most evals, the samples of a body: got n0 9, evals 8"),
     ({"pop": 0}, "pop must be a positive integer"),
     ({"seed": -1}, "seed must be a non-negative integer"),
 ])
 def test_bad_config_is_named(kwargs, message):
     with pytest.raises(ValueError, match=message):
         RunConfig(**kwargs)
+
+
+def test_every_bad_setting_is_named_at_once():
+    with pytest.raises(ValueError) as raised:
+        RunConfig(task="swim", strategy="best", evals=2, tournament=0, bodies="00000/33333", pop=3)
+    assert [line.split(" ")[:2] for line in str(raised.value).splitlines()] == [
+        ["unknown", "strategy"], ["unknown", "task"], ["tournament", "must"], ["n0", "must"], ["body", "'00000/33333'"]]
 
 
 SMALL = RunConfig(task="catch", strategy="similar-many", pop=3, gens=2, evals=3, n0=2, seed=11)

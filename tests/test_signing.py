@@ -145,9 +145,10 @@ def test_server_names(name, problem):
 def test_durations_and_the_progress_line_print_anything():
     assert seconds(3725.4) == "1:02:05" and seconds(90000) == "1 day, 1:00:00"
     for value in (math.inf, -math.inf, math.nan, -1.0, 1e300):
-        assert seconds(value) == "?"
-    line = progress(RunStatus(run="r", generation=2**32 - 1, generations=3, eta=math.inf, elapsed=math.nan))
-    assert "ETA ?" in line and "elapsed ?" in line
+        assert seconds(value) == "-"
+    line = progress(RunStatus(run="r", generation=2**32 - 1, generations=3, eta=math.inf, elapsed=math.nan,
+                              best_q=math.nan, median_q=math.inf, q_star=-math.inf))
+    assert "ETA -" in line and "elapsed -" in line and "best q -, median q -, q* -," in line and "nan" not in line
 
 
 def test_results_must_fit_the_run():

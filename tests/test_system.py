@@ -1,6 +1,7 @@
 """The distributed system in real processes: the same seed gives the files of vsr-evolve,
 with any number of learners and workers, and when a worker and a learner are killed; a
 full learner is not pestered with offers."""
+import dataclasses
 import signal
 import subprocess
 import time
@@ -33,7 +34,11 @@ def test_launch_gives_the_reference_files(reference, tmp_path, learners, workers
 
 
 @pytest.mark.slow
-def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context, executor):
+def test_killed_worker_and_learner_lose_nothing(evolved, tmp_path, ros_context, executor):
+    """Twice as many samples as CONFIG's: a run of a few seconds can end before the nodes
+    starting at once (on two cores) have all found each other."""
+    config, args = dataclasses.replace(CONFIG, evals=8), [*ARGS, "--evals", "8"]
+    reference = [(evolved(args) / f).read_bytes() for f in FILES]
     node = rclpy.create_node("watcher", context=ros_context)
     executor.add_node(node)
     done = []
@@ -41,7 +46,7 @@ def test_killed_worker_and_learner_lose_nothing(reference, tmp_path, ros_context
     nodes = [start([executable("vsr-archive")])]
     workers = [start([executable("vsr-worker"), "--name", f"kill_worker_{i}"]) for i in range(2)]
     learners = [start([executable("vsr-learner"), "--name", f"kill_learner_{i}", "--slots", "2"]) for i in range(2)]
-    manager = start(manager_arguments(CONFIG, tmp_path, "kill-test"))
+    manager = start(manager_arguments(config, tmp_path, "kill-test"))
     try:
         deadline = time.monotonic() + 300
         while not done or done[-1] < 1:

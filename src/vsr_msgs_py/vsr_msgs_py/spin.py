@@ -32,6 +32,22 @@ from vsr_msgs_py.signing import ENV, key_of
 PARENT = "VSR_PARENT"        # the PID of the process whose death ends the node
 PR_SET_PDEATHSIG = 1         # prctl(2): the signal a process gets when its parent dies
 EXIT_GRACE = 8.0             # seconds the teardown may take (vsr-launch waits 10 s, then SIGKILLs)
+FAST_DDS_DOMAINS = 233       # Fast DDS's ports, 7400 + 250 * domain + 11 and up, pass 65535 from domain 233 on
+
+
+def domain_error() -> str:
+    """What is wrong with $ROS_DOMAIN_ID ('' if nothing), to be told before rclpy starts:
+    rcl refuses a non-integer only inside rclpy.init, with a traceback, and Fast DDS one
+    above 232 only as each node opens its ports, after every node has started."""
+    given = os.environ.get("ROS_DOMAIN_ID", "")
+    if not given:
+        return ""
+    if not given.isdigit():
+        return f"ROS_DOMAIN_ID must be an integer, 0 to {FAST_DDS_DOMAINS - 1} with Fast DDS; got {given!r}"
+    if int(given) >= FAST_DDS_DOMAINS and os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == \
+            "rmw_fastrtps_cpp":
+        return f"ROS_DOMAIN_ID {given} is above {FAST_DDS_DOMAINS - 1}, the largest domain Fast DDS has ports for"
+    return ""
 
 
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
@@ -50,25 +66,28 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
     except ValueError as error:
         print(f"{parser.prog}: {error}", file=sys.stderr)
         return 2
+    if domain_error():
+        print(f"{parser.prog}: {domain_error()}", file=sys.stderr)
+        return 2
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     end_with_parent()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop_on_signals()
     node = None
-    try:
-        with until_shutdown(get_default_context()):
-            try:
-                node = make_node(options)
-            except ValueError as error:             # bad settings: say which, no traceback
-                print(f"{parser.prog}: {error}", file=sys.stderr)
-                return 2
-            rclpy.spin(node)
-    finally:
-        faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
+    with signals_shut_down(watchdog=True):
+        try:
+            with until_shutdown(get_default_context()):
+                try:
+                    node = make_node(options)
+                except ValueError as error:             # bad settings: say which, no traceback
+                    print(f"{parser.prog}: {error}", file=sys.stderr)
+                    return 2
+                rclpy.spin(node)
+        finally:
+            faulthandler.dump_traceback_later(EXIT_GRACE, exit=True)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+            faulthandler.cancel_dump_traceback_later()
     return getattr(node, "exit_code", 0)
 
 
@@ -86,22 +105,41 @@ def until_shutdown(context):
             raise
 
 
-def stop_on_signals() -> None:
-    """SIGINT and SIGTERM shut rclpy down from a thread that waits for them (Python's
-    wakeup fd tells it at once, whatever the main thread is doing), and arm the
-    watchdog: a stop that does not end the node in 2 * EXIT_GRACE prints the stacks and
-    exits."""
+@contextmanager
+def signals_shut_down(watchdog: bool):
+    """Within it, SIGINT and SIGTERM shut rclpy down from a thread that waits for them
+    (Python's wakeup fd tells it at once, whatever the main thread is doing), so no
+    KeyboardInterrupt lands in the middle of an rclpy call; with `watchdog`, a stop that
+    does not end the process in 2 * EXIT_GRACE prints the stacks and exits. The signal
+    handlers from before come back at its end."""
+    numbers = (signal.SIGINT, signal.SIGTERM)
     wake, told = os.pipe()
     os.set_blocking(told, False)
-    signal.set_wakeup_fd(told, warn_on_full_buffer=False)
-    for number in (signal.SIGINT, signal.SIGTERM):
+    handlers = {number: signal.getsignal(number) for number in numbers}
+    wakeup = signal.set_wakeup_fd(told, warn_on_full_buffer=False)
+    for number in numbers:
         signal.signal(number, lambda *_: None)    # the work is the thread's
+    ended = threading.Event()
 
     def stop() -> None:
-        os.read(wake, 1)
-        faulthandler.dump_traceback_later(2 * EXIT_GRACE, exit=True)
+        os.read(wake, 1)                          # a signal, or b"" once `told` is closed
+        if ended.is_set():
+            return
+        if watchdog:
+            faulthandler.dump_traceback_later(2 * EXIT_GRACE, exit=True)
         rclpy.try_shutdown()
-    threading.Thread(target=stop, name="stop", daemon=True).start()
+    thread = threading.Thread(target=stop, name="stop", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        ended.set()
+        signal.set_wakeup_fd(wakeup)
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+        os.close(told)
+        thread.join()
+        os.close(wake)
 
 
 def end_with_parent() -> None:

@@ -2,10 +2,17 @@
 import math
 from datetime import timedelta
 
+NONE = "-"                   # a figure that does not exist yet (NaN on the wire) or cannot be one
+
 
 def seconds(value: float) -> str:
-    """A duration from the wire as [D days, ]H:MM:SS, or ? if it cannot be one (NaN,
+    """A duration from the wire as [D days, ]H:MM:SS, or - if it cannot be one (NaN,
     infinite, negative or beyond a thousand years)."""
     if not math.isfinite(value) or not 0 <= value < 3e10:
-        return "?"
+        return NONE
     return str(timedelta(seconds=round(value)))
+
+
+def figure(value: float) -> str:
+    """A q or another figure from the wire with 3 decimals, or - if it is NaN or infinite."""
+    return f"{value:.3f}" if math.isfinite(value) else NONE

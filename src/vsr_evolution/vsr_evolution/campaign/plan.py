@@ -120,7 +120,11 @@ class Campaign:
     @classmethod
     def named(cls, what: str) -> "Campaign":
         """The campaign a command line names: a preset's name, else a file."""
-        return preset(what) if what in PRESETS and not Path(what).exists() else cls.load(Path(what))
+        if what in PRESETS and not Path(what).exists():
+            return preset(what)
+        if not Path(what).exists():
+            raise ValueError(f"{what!r} is neither a campaign file nor a preset ({', '.join(PRESETS)})")
+        return cls.load(Path(what))
 
     def save(self, folder: Path) -> Path:
         """Write the settings into the campaign's folder (FILE); its path."""

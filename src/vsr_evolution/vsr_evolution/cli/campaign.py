@@ -1,5 +1,5 @@
 """vsr-campaign: the runs of a campaign (a file, or a preset: paper, small, smoke; see
-vsr_evolution.campaign.plan and the README's "Campaigns") on one pool of nodes: one archive,
+vsr_evolution.campaign.plan and docs/campaigns.md) on one pool of nodes: one archive,
 L learners and W simulation workers serve every run, and up to `in_flight` runs (each
 its manager and recorder, nodes of this process) are in flight at once, so that the pool
 keeps busy while a run waits at its generation barrier. Each run's files (generations.csv, result.json,
@@ -20,6 +20,7 @@ workers can join from other hosts with the key
 vsr-launch's does.
 """
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -27,12 +28,14 @@ from pathlib import Path
 from tqdm import tqdm
 
 from vsr_evolution.campaign.plan import PRESETS
+from vsr_evolution.core.options import input_error
 from vsr_evolution.deploy.campaign import run_campaign, settled_campaign
-from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings
+from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings, start_errors
 from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_msgs_py.text import seconds
 
 LINE_PERIOD = 30.0           # seconds between progress lines when the output is not a terminal
+FALLBACK_SIZE = (100, 24)     # columns and rows of a terminal that reports none
 
 
 def say(said: str) -> None:
@@ -52,14 +55,19 @@ class Bar:
 
     def __init__(self):
         self.live, self.bar, self.printed = sys.stderr.isatty(), None, 0.0
+        # A terminal of unknown size (0 x 0, as a new pseudo-terminal's) gets a bar of
+        # FALLBACK_SIZE: tqdm would draw none at all.
+        self.columns = os.get_terminal_size(sys.stderr.fileno()).columns if self.live else 0
 
     def __call__(self, status: CampaignStatus, heard: RunStatus | None) -> None:
         if heard is not None:
             return
         if self.bar is None:
+            known = self.columns > 0
             self.bar = tqdm(total=status.jobs_total, initial=status.jobs_done, unit="robot", desc="campaign",
-                            file=sys.stderr, dynamic_ncols=True, disable=not self.live,
-                            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} robots, {postfix}")
+                            file=sys.stderr, dynamic_ncols=known, ncols=None if known else FALLBACK_SIZE[0],
+                            nrows=None if known else FALLBACK_SIZE[1],
+                            disable=not self.live, bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} robots{postfix}")
         self.bar.update(status.jobs_done - self.bar.n)
         self.bar.set_postfix_str(f"runs {status.runs_done}/{status.runs_total} ({status.runs_in_flight} in flight), "
                                  f"episodes {status.episodes}, {status.episodes_per_s:.2f}/s, "
@@ -82,11 +90,16 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", type=Path, metavar="DIR", help="go on with the campaign of DIR")
     add_pool_arguments(parser, "DIR")
     options = parser.parse_args(argv)
+    errors = start_errors(options, options.out or options.resume or Path())
+    try:
+        folder, campaign = settled_campaign(options.campaign, options.out, options.resume)
+    except ValueError as error:
+        errors.insert(0, str(error))
+    if errors:
+        input_error(parser, errors)
     bar = Bar()
     try:
-        settings = pool_settings(options)
-        folder, campaign = settled_campaign(options.campaign, options.out, options.resume)
-        code = run_campaign(folder, campaign, settings, say, bar)
+        code = run_campaign(folder, campaign, pool_settings(options), say, bar)
     except ValueError as error:
         parser.error(str(error))
     finally:

@@ -17,22 +17,25 @@ multicast, through a Fast DDS discovery server (its own, or one given as HOST:PO
 """
 import dataclasses
 import sys
+import time
 from pathlib import Path
 
-from vsr_evolution.core.options import parse_run_args, run_parser
+from vsr_evolution.core.options import input_error, parse_run_args, run_parser
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.deploy.folder import BAG
 from vsr_evolution.deploy.launch import launch_run, resumed_run
-from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings
+from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings, start_errors
 from vsr_msgs.msg import RunStatus
-from vsr_msgs_py.text import seconds
+from vsr_msgs_py.text import figure, seconds
+
+LINE_PERIOD = 30.0           # seconds between unchanged progress lines when the output is not a terminal
 
 
 def progress(status: RunStatus) -> str:
     """The status line; any value the wire can carry prints."""
     return (f"generation {min(status.generation + 1, status.generations)}/{status.generations}, "
-            f"jobs {status.jobs_done}/{status.jobs_total}, best q {status.best_q:.3f}, "
-            f"median q {status.median_q:.3f}, q* {status.q_star:.3f}, episodes {status.episodes}, "
+            f"jobs {status.jobs_done}/{status.jobs_total}, best q {figure(status.best_q)}, "
+            f"median q {figure(status.median_q)}, q* {figure(status.q_star)}, episodes {status.episodes}, "
             f"elapsed {seconds(status.elapsed)}, ETA {seconds(status.eta)}")
 
 
@@ -43,19 +46,27 @@ def main(argv=None) -> int:
                         help="go on with the run of RUN_DIR (its --out) from what its bag holds")
     parser.add_argument("--no-record", action="store_true", help=f"do not record the run into OUT/{BAG}")
     options = parser.parse_args(argv)
-    live = sys.stdout.isatty()          # one line rewritten in a terminal, a line per update elsewhere
+    live = sys.stdout.isatty()          # one line rewritten in a terminal; elsewhere a line per job done
 
     def say(said: str) -> None:
         print("\n" + said, flush=True)
 
+    printed = {"jobs": -1, "at": 0.0}
+
     def report(status: RunStatus) -> None:
-        print("\r" + progress(status) + "\033[K" if live else progress(status), end="" if live else "\n", flush=True)
+        if live:
+            print("\r" + progress(status) + "\033[K", end="", flush=True)
+        elif status.jobs_done != printed["jobs"] or time.monotonic() - printed["at"] >= LINE_PERIOD:
+            printed.update(jobs=status.jobs_done, at=time.monotonic())
+            print(progress(status), flush=True)
     try:
-        settings = pool_settings(options)
         if options.resume:
-            if any(getattr(options, f.name) != f.default for f in dataclasses.fields(RunConfig)) \
-                    or options.params_file:
-                parser.error("--resume takes the run's settings from its bag; give no run options with it")
+            given = ["--resume takes the run's settings from its bag; give no run options with it"] \
+                if any(getattr(options, f.name) != f.default for f in dataclasses.fields(RunConfig)) \
+                or options.params_file or options.overwrite else []
+            errors = given + start_errors(options, options.resume)
+            if errors:
+                input_error(parser, errors)
             try:
                 resumed = resumed_run(options.resume, say)
             except ValueError as error:
@@ -64,9 +75,11 @@ def main(argv=None) -> int:
                   f"finished in its bag")
             config, out = resumed.config, options.resume
         else:
-            options, config = parse_run_args(parser, argv)
+            options, config = parse_run_args(parser, argv, lambda given: start_errors(given, given.out or Path()),
+                                             resumable=True)
             resumed, out = None, options.out
-        code = launch_run(config, out, settings, resumed, not options.no_record, say, report)
+        code = launch_run(config, out, pool_settings(options), resumed, not options.no_record, say, report,
+                          options.overwrite)
     except ValueError as error:
         parser.error(str(error))
     print()

@@ -50,9 +50,9 @@ def main(argv=None) -> int:
             return 0
         replayed = replayed_robot(options.bag, options.run, options.generation, options.rank, options.best,
                                   options.render)
-    except (ValueError, RuntimeError) as error:
+    except (ValueError, RuntimeError) as error:         # a robot or bag not there, or a simulator that differs
         print(f"vsr-replay: {error}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(error, ValueError) else 1
     same = replayed.q == replayed.recorded_q
     print(f"run {replayed.run}, generation {replayed.generation}, rank {replayed.rank}: robot {replayed.robot} on "
           f"{replayed.task}; recorded q = {replayed.recorded_q!r}, replayed q = {replayed.q!r}: "

@@ -5,6 +5,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Callable, NoReturn
 
 from vsr_evolution.core.profiles import PROFILES
 from vsr_evolution.core.run import RunConfig
@@ -44,17 +45,19 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
             parser.add_argument(flag, action="store_true", help=HELP[field.name])
         else:
             kind = {"int": int, "float": float, "str": str}.get(field.type, field.type)
-            parser.add_argument(flag, type=kind, default=field.default,
-                                help=f"{HELP[field.name]} (default {field.default})")
+            default = "" if field.default == "" else f" (default {field.default})"
+            parser.add_argument(flag, type=kind, default=field.default, help=HELP[field.name] + default)
 
 
 def run_parser(prog: str, description: str) -> argparse.ArgumentParser:
-    """The options every way of running an evolution shares: the RunConfig, --out and
-    --params-file (read by `parse_run_args`)."""
+    """The options every way of running an evolution shares: the RunConfig, --out,
+    --overwrite and --params-file (read by `parse_run_args`)."""
     parser = argparse.ArgumentParser(prog=prog, description=description,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_config_arguments(parser)
-    parser.add_argument("--out", type=Path, help="output folder (required, here or in the params file)")
+    parser.add_argument("--out", type=Path, help="output folder, new or empty (required, here or in the params file)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="write into an --out that is not empty, replacing the run files in it")
     parser.add_argument("--params-file", type=Path,
                         help="a ROS 2 parameters file of the manager (manager: ros__parameters: {task: carry, "
                              "pop: 20, out: runs/x, ...}); options on the command line win over it")
@@ -72,21 +75,43 @@ def params_file_defaults(parser: argparse.ArgumentParser, path: Path) -> dict:
     return {name: Path(value) if name == "out" else value for name, value in values.items()}
 
 
-def parse_run_args(parser: argparse.ArgumentParser, argv=None) -> tuple[argparse.Namespace, RunConfig]:
-    """Options and RunConfig of a command line, the params file's settings first."""
+def parse_run_args(parser: argparse.ArgumentParser, argv=None,
+                   more: Callable[[argparse.Namespace], list[str]] | None = None, resumable: bool = False
+                   ) -> tuple[argparse.Namespace, RunConfig]:
+    """Options and RunConfig of a command line, the params file's settings first. Every
+    error in them, in --out (of a command that can --resume, if `resumable`) and in what
+    `more` finds in the options ends the program, before anything is written, all of
+    them named (input_error)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     options = parser.parse_args(argv)
     if options.params_file:
         parser.set_defaults(**params_file_defaults(parser, options.params_file))
         options = parser.parse_args(argv)
-    if options.out is None:
-        parser.error("--out is required (on the command line or as 'out' in the params file)")
-    return options, config_from(parser, options)
-
-
-def config_from(parser: argparse.ArgumentParser, options: argparse.Namespace) -> RunConfig:
-    """The RunConfig of parsed options; a bad value ends the program with its message."""
+    errors = ["--out is required (on the command line or as 'out' in the params file)"] if options.out is None \
+        else out_errors(options.out, options.overwrite, resumable)
     try:
-        return config_of(vars(options))
+        config = config_of(vars(options))
     except ValueError as error:
-        parser.error(str(error))
+        errors += str(error).splitlines()
+    errors += more(options) if more else []
+    if errors:
+        input_error(parser, errors)
+    return options, config
+
+
+def out_errors(out: Path, overwrite: bool, resumable: bool = False) -> list[str]:
+    """What keeps a new run from writing into `out`: a file of that name, or a folder with
+    something in it (unless `overwrite`): nothing computed is replaced unasked."""
+    if out.exists() and not out.is_dir():
+        return [f"--out {out} is a file, not a folder"]
+    held = sorted(path.name for path in out.iterdir()) if out.is_dir() else []
+    if held and not overwrite:
+        go_on = f", go on with its run (--resume {out})" if resumable else ""
+        return [f"--out {out} is not empty ({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): choose a new "
+                f"folder{go_on}, or replace the run in it (--overwrite)"]
+    return []
+
+
+def input_error(parser: argparse.ArgumentParser, errors: list[str]) -> NoReturn:
+    """End the program with exit code 2, naming every error of its input."""
+    parser.error(errors[0] if len(errors) == 1 else f"{len(errors)} errors:\n  " + "\n  ".join(errors))

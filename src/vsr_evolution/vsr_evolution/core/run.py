@@ -47,39 +47,61 @@ class RunConfig:
     similar_ties: str = "fitness"          # Similar-*: ties in dissimilarity to the fitter, or the lower index
 
     def __post_init__(self):
-        check_strategy(self.strategy)
-        self.rules()
-        if self.on_instability not in ON_INSTABILITY:
-            raise ValueError(f"on_instability must be one of {', '.join(ON_INSTABILITY)}, got {self.on_instability!r}")
-        if self.similar_ties not in SIMILAR_TIES:
-            raise ValueError(f"similar_ties must be one of {', '.join(SIMILAR_TIES)}, got {self.similar_ties!r}")
-        for name in ("pop", "gens", "evals", "n0", "tournament"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
-        if not self.il_sigma >= 0:
-            raise ValueError(f"il_sigma must be >= 0, got {self.il_sigma!r}")
-        self.bo_settings(1)     # n0 <= evals
-        make_task(self.task, self.distance_inputs_always, offset=(0, 0))       # a known task
-        if isinstance(self.teacher_samples, bool) or not isinstance(self.teacher_samples, int) \
-                or not (self.teacher_samples == 0 or self.n0 <= self.teacher_samples <= self.evals):
-            raise ValueError(f"teacher_samples must be 0 (all) or in n0..evals = {self.n0}..{self.evals}, "
-                             f"got {self.teacher_samples!r}")
+        errors = self.errors()
+        if errors:
+            raise ValueError("\n".join(errors))
         if self.bodies:           # one text per body set: the same bodies, the same config
             object.__setattr__(self, "bodies", " ".join(to_text(b) for b in self.fixed_bodies()))
-            self._check_fixed()
 
-    def _check_fixed(self) -> None:
-        bodies = self.fixed_bodies()
-        if self.pop != len(bodies):
-            raise ValueError(f"pop must be the number of fixed bodies, {len(bodies)}; got {self.pop}")
+    def errors(self) -> list[str]:
+        """Every setting that is wrong, each with what it must be (all of them, so a user
+        mends a command line once); a setting that depends on a wrong one is not judged."""
+        errors = []
+        for check, value in ((check_strategy, self.strategy), (profile, self.profile),
+                             (lambda task: make_task(task, self.distance_inputs_always, offset=(0, 0)), self.task)):
+            try:
+                check(value)
+            except ValueError as error:
+                errors.append(str(error))
+        if self.on_instability not in ON_INSTABILITY:
+            errors.append(f"on_instability must be one of {', '.join(ON_INSTABILITY)}, got {self.on_instability!r}")
+        if self.similar_ties not in SIMILAR_TIES:
+            errors.append(f"similar_ties must be one of {', '.join(SIMILAR_TIES)}, got {self.similar_ties!r}")
+        wrong = set()
+        for name in ("pop", "gens", "evals", "n0", "tournament", "seed", "teacher_samples"):
+            value, least = getattr(self, name), 0 if name in ("seed", "teacher_samples") else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                wrong.add(name)
+                if name != "teacher_samples":
+                    errors.append(f"{name} must be a {'positive' if least else 'non-negative'} integer, "
+                                  f"got {value!r}")
+        if not self.il_sigma >= 0:
+            errors.append(f"il_sigma must be >= 0, got {self.il_sigma!r}")
+        if not wrong & {"n0", "evals"}:
+            if self.n0 > self.evals:
+                errors.append(f"n0 must be at most evals, the samples of a body: got n0 {self.n0}, "
+                              f"evals {self.evals}")
+            if not (self.teacher_samples == 0 or self.n0 <= self.teacher_samples <= self.evals) \
+                    or "teacher_samples" in wrong:
+                errors.append(f"teacher_samples must be 0 (all) or in n0..evals = {self.n0}..{self.evals}, "
+                              f"got {self.teacher_samples!r}")
+        if self.bodies:
+            try:
+                bodies = self.fixed_bodies()
+            except ValueError as error:
+                errors.append(str(error))
+            else:
+                errors += self._fixed_errors(len(bodies)) if not wrong & {"pop", "gens"} else []
+        return errors
+
+    def _fixed_errors(self, bodies: int) -> list[str]:
+        errors = [] if self.pop == bodies else [f"pop must be the number of fixed bodies, {bodies}; got {self.pop}"]
         if self.strategy in SOCIAL and self.gens < 2:
-            raise ValueError(f"fixed bodies with {self.strategy} need gens >= 2 (generation 0 learns by IL, "
-                             f"the next ones from it); got {self.gens}")
+            errors.append(f"fixed bodies with {self.strategy} need gens >= 2 (generation 0 learns by IL, "
+                          f"the next ones from it); got {self.gens}")
         if self.strategy not in SOCIAL and self.gens != 1:
-            raise ValueError(f"fixed bodies with {self.strategy} learn once: gens must be 1, got {self.gens}")
+            errors.append(f"fixed bodies with {self.strategy} learn once: gens must be 1, got {self.gens}")
+        return errors
 
     def fixed_bodies(self) -> list[np.ndarray]:
         """The fixed bodies; [] when the GA evolves them. ValueError naming a bad one."""

@@ -18,7 +18,7 @@ from vsr_sim.body import to_text
 
 
 def settled_campaign(name: str | None, out: Path | None, resume: Path | None) -> tuple[Path, Campaign]:
-    """The campaign's folder and settings, a new one's folder made with its campaign.yaml;
+    """The campaign's folder and settings (run_campaign makes a new one's folder);
     ValueError for a bad file, or a folder that is not the campaign's or would be
     overwritten (nothing is written then)."""
     if resume:

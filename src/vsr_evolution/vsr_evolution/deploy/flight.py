@@ -15,7 +15,7 @@ from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
 from vsr_evolution.core.settings import EXTRA
 from vsr_evolution.deploy.folder import RunFolder, recovered, recovered_topics
-from vsr_evolution.deploy.pool import STOP_GRACE, Children, Pool, executable, stop
+from vsr_evolution.deploy.pool import STOP_GRACE, Children, Pool, ending, executable, stop
 from vsr_msgs.msg import RunStatus
 from vsr_msgs_py import topics
 
@@ -126,7 +126,7 @@ class Flight:
         if code is None:
             return False
         if code != 0:
-            raise Failed(f"the manager of {self.folder.path} failed (exit {code}): see {self.folder.nodes_log}")
+            raise Failed(f"the manager of {self.folder.path} failed ({ending(code)}): see {self.folder.nodes_log}")
         self.ended = self.ended or time.monotonic()
         if self.recorder is not None and self.recorder.poll() is None:     # it stops once it has the run's end
             if time.monotonic() - self.ended < STOP_GRACE:

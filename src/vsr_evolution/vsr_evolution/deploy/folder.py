@@ -3,6 +3,7 @@ writes too (generations.csv, result.json, run.log) and finished.json, which says
 the bag, as its files are now, is a finished and whole bag of the run."""
 import csv
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -17,6 +18,7 @@ NODES_LOG = "nodes.log"
 RESULT = "result.json"
 GENERATIONS = "generations.csv"
 FINISHED = "finished.json"
+RUN_LOG = "run.log"
 
 
 @dataclass(frozen=True)
@@ -30,6 +32,12 @@ class RunFolder:
     @property
     def nodes_log(self) -> Path:
         return self.path / NODES_LOG
+
+    def clear(self) -> None:
+        """Remove the files of a run from the folder (its key and anything else stay)."""
+        shutil.rmtree(self.bag, ignore_errors=True)
+        for name in (NODES_LOG, RESULT, GENERATIONS, FINISHED, RUN_LOG):
+            (self.path / name).unlink(missing_ok=True)
 
     def episodes(self) -> int:
         """The episodes of a run whose files are written (the last row of its generations.csv)."""

@@ -21,12 +21,19 @@ def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
     return recovered(bag, say)
 
 
+def plural(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
 def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: RunLog | None, record: bool,
-               say: Callable[[str], None], report: Callable[[RunStatus], None]) -> int:
+               say: Callable[[str], None], report: Callable[[RunStatus], None], overwrite: bool = False) -> int:
     """Run one run into OUT (afresh, or on from `resumed`) on a pool of its own; `report`
     gets each status of the run. The exit code: 0, 1 failed, 130 interrupted; ValueError
-    before anything starts if OUT holds a recorded run already or the key is unreadable."""
+    before anything starts if OUT holds a recorded run already (unless `overwrite`: then
+    its files are removed first) or the key is unreadable."""
     folder = RunFolder(out)
+    if overwrite and not resumed:
+        folder.clear()
     if not resumed and record and folder.bag.exists():
         raise ValueError(f"{folder.bag} exists: a run was recorded there; --resume {out} or choose another --out")
     key_file, key = pool_key(settings.key, out, say)
@@ -36,6 +43,10 @@ def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: Ru
     def heard(status: CampaignStatus, run: RunStatus | None) -> None:
         if run is not None:
             report(run)
+    nodes = ["the recorder"] * record + ["the archive", "the manager", plural(settings.learners, "learner"),
+                                         plural(settings.workers, "worker")]
+    say(f"starting {', '.join(nodes[:-1])} and {nodes[-1]}, each a process; their output goes to "
+        f"{folder.nodes_log}")
     runner = Runner(settings, key_file, key, out, run_id[:8], in_flight=1, bodies_in_flight=config.pop,
                     name="launcher", label=str(out), say=say, report=heard, record=record, publish=False)
     return runner.run([scheduled], Progress(scheduled.jobs, scheduled.jobs * config.evals, 1))

@@ -13,6 +13,7 @@ from vsr_evolution.core.settings import EXTRA
 ARGUMENTS = {f.name: (str(f.default).lower() if isinstance(f.default, bool) else str(f.default), HELP[f.name])
              for f in dataclasses.fields(RunConfig)} | {
     "out": ("runs/launch", "the run's folder: its files, nodes.log and bag (new, unless resume:=)"),
+    "overwrite": ("false", "write into an out that is not empty, replacing the run files in it"),
     "resume": ("", "a run's folder to go on with from its bag (then give no run settings)"),
     "learners": ("1", "learner processes"),
     "workers": (str(os.cpu_count()), "simulation-worker processes"),
@@ -23,7 +24,7 @@ ARGUMENTS = {f.name: (str(f.default).lower() if isinstance(f.default, bool) else
                              "(default: multicast discovery)"),
     "record": ("true", "record the run into out/bag"),
 }
-FLAGS = {f.name for f in dataclasses.fields(RunConfig) if isinstance(f.default, bool)} | {"record"}
+FLAGS = {f.name for f in dataclasses.fields(RunConfig) if isinstance(f.default, bool)} | {"record", "overwrite"}
 
 
 def _flag(name: str, text: str) -> bool:

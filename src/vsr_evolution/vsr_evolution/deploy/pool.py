@@ -16,7 +16,7 @@ from typing import Callable
 
 from vsr_evolution.core.settings import EXTRA
 from vsr_msgs_py.signing import ENV, OWN_KEY, Key, deployment_key, new_key
-from vsr_msgs_py.spin import PARENT
+from vsr_msgs_py.spin import PARENT, domain_error
 
 STOP_GRACE = 10.0            # seconds a node has to exit on SIGTERM before SIGKILL
 DISCOVERY_PORT = 11811       # Fast DDS's default discovery-server port
@@ -27,6 +27,11 @@ RESTARTS = 5                 # times a node (the archive, a learner, a worker, a
 
 class DiedTooOften(Exception):
     """A node ended more than RESTARTS times."""
+
+
+def ending(code: int) -> str:
+    """How a process ended, from its return code: "exit 1", or "killed by SIGKILL"."""
+    return f"killed by {signal.Signals(-code).name}" if code < 0 else f"exit {code}"
 
 
 def executable(name: str) -> str:
@@ -91,6 +96,24 @@ def pool_settings(options: argparse.Namespace) -> PoolSettings:
     return PoolSettings(options.learners, options.workers, options.slots, options.verify, options.key, given)
 
 
+def start_errors(options: argparse.Namespace, folder: Path) -> list[str]:
+    """Every error of the pool options, of the deployment key they name (read, not made)
+    and of $ROS_DOMAIN_ID, for a command whose folder is `folder`: all are told before
+    anything starts or is written."""
+    errors = []
+    try:
+        pool_settings(options)
+    except ValueError as error:
+        errors.append(str(error))
+    path, new = deployment_key(options.key, folder)
+    if not new:
+        try:
+            Key.load(path)
+        except ValueError as error:
+            errors.append(str(error))
+    return errors + ([domain_error()] if domain_error() else [])
+
+
 def pool_key(given: Path | None, folder: Path, say: Callable[[str], None]) -> tuple[Path, Key]:
     """The key file of a run or campaign, and its key: the one given or $VSR_KEY names
     (ValueError if it is unreadable, before anything is written), else its own, made in
@@ -152,7 +175,7 @@ class Pool:
         self.restarts[name] += 1
         if self.restarts[name] > RESTARTS:
             raise DiedTooOften(f"{name} died {self.restarts[name]} times")
-        say(f"{name} ended (exit {process.returncode}); starting another ({self.restarts[name]} of {RESTARTS})")
+        say(f"{name} ended ({ending(process.returncode)}); starting another ({self.restarts[name]} of {RESTARTS})")
 
 
 def stop(processes: list[subprocess.Popen]) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
@@ -34,6 +34,7 @@ from vsr_evolution.deploy.pool import (
 from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import Key
+from vsr_msgs_py.spin import signals_shut_down
 from vsr_msgs_py.trust import Trust
 
 STATUS_PERIOD = 1.0          # seconds between progress reports
@@ -118,7 +119,7 @@ class Runner:
                 logs[folder] = open(RunFolder(folder).nodes_log, "a")
             return logs[folder]
         pool, own_server = self._pool(children, log_of(self.log_folder), server, own)
-        rclpy.init()
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node(f"{self.name}_{self.tag}")
         trust = Trust(node, self.key)
         flights = progress.flights
@@ -133,35 +134,36 @@ class Runner:
         trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
         publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS) if self.publish else None
         started, told, code = time.monotonic(), 0.0, 0
-        try:
-            while pending or flights:
-                rclpy.spin_once(node, timeout_sec=0.1)
-                self._take_off(pending, progress, start, log_of)
-                for flight in list(flights.values()):
-                    if flight.finished(pool, self.say):
-                        del flights[flight.run_id]
-                        self._finish(flight, progress)
-                pool.keep(self.say)
-                if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
-                    told = time.monotonic()
-                    status = progress.status(self.label, told - started)
-                    self.report(status, None)
-                    if publish:
-                        publish(status)
-        except (Failed, DiedTooOften) as failure:
-            self.say(str(failure))
-            code = 1
-        except (KeyboardInterrupt, ExternalShutdownException):
-            self.say("interrupted: stopping the nodes")
-            code = 130
-        finally:
-            stop([p for f in flights.values() for p in f.processes()] + own_server + list(pool.processes.values()))
-            if host:
-                host.close()
-            node.destroy_node()
-            rclpy.try_shutdown()
-            for log in logs.values():
-                log.close()
+        with signals_shut_down(watchdog=False):
+            try:
+                while pending or flights:
+                    rclpy.spin_once(node, timeout_sec=0.1)
+                    self._take_off(pending, progress, start, log_of)
+                    for flight in list(flights.values()):
+                        if flight.finished(pool, self.say):
+                            del flights[flight.run_id]
+                            self._finish(flight, progress)
+                    pool.keep(self.say)
+                    if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
+                        told = time.monotonic()
+                        status = progress.status(self.label, told - started)
+                        self.report(status, None)
+                        if publish:
+                            publish(status)
+            except Exception as failure:      # once a signal shut the context down, rclpy calls raise
+                interrupted = not node.context.ok()
+                if not (interrupted or isinstance(failure, (Failed, DiedTooOften))):
+                    raise
+                self.say("interrupted: stopping the nodes" if interrupted else str(failure))
+                code = 130 if interrupted else 1
+            finally:
+                stop([p for f in flights.values() for p in f.processes()] + own_server + list(pool.processes.values()))
+                if host:
+                    host.close()
+                node.destroy_node()
+                rclpy.try_shutdown()
+                for log in logs.values():
+                    log.close()
         return code
 
     def _pool(self, children: Children, log, server: str | None, own: bool) -> tuple[Pool, list]:

@@ -86,6 +86,7 @@ ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy 
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages
 TICK_PERIOD = 1.0            # seconds between looks at the learners heard and the replies not come
 MATCH_PERIOD = 0.2           # seconds between looks at the action servers of learners that joined
+STATUS_PERIOD = 1.0          # seconds between statuses (one goes out at each finished job too)
 ENDED = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
 
 
@@ -151,6 +152,10 @@ class Manager(Node):
         self.exit_code = 0
         self.started = time.monotonic()
         self.jobs_done, self.episodes = 0, 0
+        # Samples done in the jobs still learning, from the learners' feedback: for the
+        # progress only (feedback is not signed), so each counts at most evals.
+        self.learning: dict[tuple[int, int], int] = {}
+        self.first_offer: float | None = None     # when this session's first job went out, for the ETA
         self.stats, self.q_star = None, math.nan
         self.dimension = make_task(self.config.task, self.config.distance_inputs_always, offset=(0, 0)).parameter_count
         self.workers = Workers(self, self.trust, None) if values["verify"] > 0 else None
@@ -158,6 +163,7 @@ class Manager(Node):
         self.heard = Servers(self, self.trust, topics.LEARNERS, on_new=self.tick)
         self.begun = self.create_guard_condition(self.tick)    # a generation begins: its jobs go out at once
         self.create_timer(TICK_PERIOD, self.tick)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
         self.matching = self.create_timer(MATCH_PERIOD, self.tick)   # runs while a learner's server is unmatched
         threading.Thread(target=self.evolve, daemon=True).start()
 
@@ -239,6 +245,8 @@ class Manager(Node):
 
     def count(self, results, replayed=False) -> None:
         for result in results:
+            with self.status_lock:
+                self.learning.pop((result.generation, result.robot), None)
             self.jobs_done += 1
             self.episodes += len(result.q)
             self.replayed += replayed
@@ -293,8 +301,9 @@ class Manager(Node):
         """Send the dispatcher's offers."""
         for name, job in self.dispatcher.offers(lambda n: self.learners[n].server_is_ready()):
             goal = Learn.Goal(job=self.trust.sign(job_to_msg(job, self.run_id)))
-            self.learners[name].send_goal_async(goal).add_done_callback(
-                lambda future, n=name, j=job: self.on_goal(n, j, future))
+            self.first_offer = self.first_offer or time.monotonic()
+            self.learners[name].send_goal_async(goal, lambda feedback, j=job: self.on_feedback(j, feedback)) \
+                .add_done_callback(lambda future, n=name, j=job: self.on_goal(n, j, future))
 
     def on_goal(self, name: str, job, future) -> None:
         if self.gone:
@@ -306,6 +315,10 @@ class Manager(Node):
             if accepted:
                 self.ask_result(name, job, handle)
             self.hand_out()                              # its next offer, or another learner's
+
+    def on_feedback(self, job, feedback) -> None:
+        with self.status_lock:
+            self.learning[job.generation, job.robot] = min(feedback.feedback.samples_done, self.config.evals)
 
     def on_result(self, name: str, job, future) -> None:
         if self.gone:
@@ -395,19 +408,21 @@ class Manager(Node):
         self.publish_status()
 
     def publish_status(self) -> None:
+        """The run's progress; its ETA is the episodes left at the rate of this session's
+        learning since its first job went out (a resumed run's replayed ones excluded)."""
         with self.status_lock:
             total = self.config.pop * self.config.gens
-            elapsed = time.monotonic() - self.started
-            learned = self.jobs_done - self.replayed
+            now = time.monotonic()
+            learning = sum(self.learning.values())
+            learned = self.learned_episodes + learning
+            left = total * self.config.evals - self.episodes - learning
             stats = self.stats
             self.status_pub.publish(self.trust.sign(RunStatus(
                 run=self.run_id, generation=self.jobs_done // self.config.pop, generations=self.config.gens,
                 jobs_done=self.jobs_done, jobs_total=total,
                 best_q=stats.best_q if stats else math.nan, median_q=stats.median_q if stats else math.nan,
-                q_star=self.q_star,
-                episodes=self.episodes, elapsed=elapsed,
-                eta=elapsed / learned * (total - self.jobs_done) if learned else math.nan)))
-
+                q_star=self.q_star, episodes=self.episodes + learning, elapsed=now - self.started,
+                eta=(now - self.first_offer) / learned * left if learned and self.first_offer else math.nan)))
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(

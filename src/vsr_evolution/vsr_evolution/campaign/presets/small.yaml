@@ -4,7 +4,7 @@
 # (200 episodes, 45 runs, 9,000 episodes); then each run's best body re-learned with 10
 # samples on Simple, Steps and Carry (15 runs of 9 bodies, 1,350 episodes); then each approach's
 # best body learned with 15 samples by No-BO, IL and SL (10 runs, 2,025 episodes).
-# README, "Campaigns", says why.
+# docs/campaigns.md, "The presets", says why.
 tasks: [simple]
 strategies: [no-bo, individual, parent, best-one, best-many, similar-one, similar-many, random-one, random-many]
 seeds: 5
