@@ -2,21 +2,26 @@
 PYTHON ?= python3
 VENV := .venv
 
-.PHONY: setup test test-fast demo clean
+.PHONY: setup setup-tests test test-fast demo clean
 
 setup:
 	@PYTHON=$(PYTHON) bash tools/setup.sh
 
+# The set-up and what only the tests need: Debian's headless Chromium, which loads the
+# analysis's index.html.
+setup-tests:
+	@PYTHON=$(PYTHON) VSR_SETUP_TESTS=1 bash tools/setup.sh
+
 # The whole suite, slow integration tests included (CI runs this).
-test: setup
+test: setup-tests
 	$(VENV)/bin/python -m pytest
 
 # Everything but the tests marked slow.
-test-fast: setup
+test-fast: setup-tests
 	$(VENV)/bin/python -m pytest -m "not slow"
 
 # A small complete evolution on the distributed system (recorder, archive, manager, a
-# learner and a worker per core, each in its own process; about 2 minutes here), then its
+# learner and a worker per core, each in its own process; 16 s here on a quiet day), then its
 # best robot re-simulated from the bag and drawn into runs/demo/best.gif. It prints where
 # its results are; runs/demo is made anew.
 demo: setup

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 import pytest
+from browser import chromium, images
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 from PIL import Image
@@ -65,6 +66,32 @@ def test_both_readers_read_every_message(runs):
         best = max(results, key=lambda r: max(s.q for s in r.samples))
         brain = max(best.samples, key=lambda s: s.q).parameters
         assert np.array_equal(np.asarray(brain), result["parameters"])
+
+
+@pytest.mark.slow
+def test_the_analysis_page_shows_everything_in_a_browser(runs, tmp_path):
+    out = tmp_path / "analysis"
+    analyzed = run("vsr-analyze", runs / "a" / "bag", runs / "b" / "bag", "--out", out)
+    assert "open index.html" in analyzed.stdout
+    assert sorted(p.name for p in (out / "robots").glob("*.gif")) == ["steps_best-many.gif", "steps_random-one.gif"]
+    figures = sorted(p.name for p in out.glob("*.png"))
+    with chromium() as browser:
+        browser.get((out / "index.html").as_uri())
+        shown, said, shot = images(browser), browser.get_log("browser"), browser.get_screenshot_as_png()
+        (out / "robots" / "steps_random-one.gif").unlink()           # the checks see a missing image
+        browser.get((out / "index.html").as_uri())
+        missing, complaint = images(browser), browser.get_log("browser")
+    assert sorted(src for src, _ in shown) == sorted(figures + ["robots/steps_best-many.gif",
+                                                              "robots/steps_random-one.gif"])
+    assert all(loaded for _, loaded in shown) and [m for m in said if m["level"] == "SEVERE"] == [], said
+    assert ("robots/steps_random-one.gif", False) in missing and any(m["level"] == "SEVERE" for m in complaint)
+    (tmp_path / "page.png").write_bytes(shot)
+    with Image.open(tmp_path / "page.png") as picture:
+        low, high = picture.convert("L").getextrema()
+        assert picture.size[0] >= 1000 and high - low > 100            # not blank
+    page = (out / "index.html").read_text()
+    assert "<script" not in page and "steps, Best-Many: q*" in page and "replayed bit for bit" in page
+    assert "<table>" in page and "<h2>Figures</h2>" in page
 
 
 @pytest.mark.slow

@@ -16,6 +16,8 @@ EVOGYM_VERSION=2.0.0
 PYBIND11_VERSION=2.13.6
 APT_PACKAGES=(cmake ninja-build g++ patch libglu1-mesa-dev libxrandr-dev libxinerama-dev
               libxcursor-dev libxi-dev)
+# With VSR_SETUP_TESTS=1 (make test): what only the tests use, a headless browser.
+[ "${VSR_SETUP_TESTS:-}" = 1 ] && APT_PACKAGES+=(chromium chromium-driver)
 
 say() { printf '[setup] %s\n' "$*"; }
 

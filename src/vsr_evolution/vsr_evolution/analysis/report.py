@@ -1,8 +1,9 @@
 """The analysis of recorded runs from their bags alone: of bags given by name, or of a
 campaign's folder. It reads the runs' logs, counts each run once, and writes the tables,
 figures and summary.md of vsr_evolution.analysis.evolution and, for a campaign, those of
-its later stages (vsr_evolution.analysis.stages). What it leaves out, or counts though
-unfinished, it tells `say` a line at a time.
+its later stages (vsr_evolution.analysis.stages), then index.html, which shows them with
+the best robot of each task and strategy (vsr_evolution.analysis.page). What it leaves
+out, or counts though unfinished, it tells `say` a line at a time.
 """
 import math
 from collections.abc import Callable, Iterator
@@ -10,6 +11,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from vsr_evolution.analysis.evolution import RunSummary, analyze
+from vsr_evolution.analysis.page import Best, write_page
 from vsr_evolution.analysis.stages import Learning, Relearned, bo_effectiveness, potential
 from vsr_evolution.campaign.plan import Campaign, PlannedRun
 from vsr_evolution.core.runlog import RunLog, read_run, read_runs
@@ -29,7 +31,9 @@ def analyze_bags(bags: list[Path], out: Path, *, say: Say) -> Analysis:
     """The analysis of the runs in `bags` into `out`, each run named by its bag's folder; a
     bag that cannot be read, or holds no complete generation, is an error naming it."""
     runs = _run_summaries([(bag, None) for bag in bags], say)
-    return Analysis(len(runs), analyze(runs, out), out)
+    files = analyze([run for run, _ in runs], out)
+    files += write_page(out, files, best_runs(runs), f"{len(runs)} recorded run{'s' * (len(runs) != 1)}")
+    return Analysis(len(runs), files, out)
 
 
 def analyze_campaign(folder: Path, out: Path | None = None, *, say: Say) -> Analysis:
@@ -41,12 +45,25 @@ def analyze_campaign(folder: Path, out: Path | None = None, *, say: Say) -> Anal
     plan = campaign.runs()
     out = out or folder / "analysis"
     runs = _run_summaries(_campaign_bags(folder, plan), say)
-    files = analyze(runs, out)
-    more, text = _later_stages(folder, campaign, plan, {r.name: r.q_star for r in runs}, out, say)
+    files = analyze([run for run, _ in runs], out)
+    more, text = _later_stages(folder, campaign, plan, {r.name: r.q_star for r, _ in runs}, out, say)
     if text:
         with open(out / "summary.md", "a") as summary_file:
             summary_file.write("\n" + text)
-    return Analysis(len(runs), files + more, out)
+    files += more
+    files += write_page(out, files, best_runs(runs), f"Campaign {folder.resolve().name}")
+    return Analysis(len(runs), files, out)
+
+
+def best_runs(runs: list[tuple[RunSummary, tuple[Path, str]]]) -> list[Best]:
+    """The run of the highest q* of each task and strategy (the first of equals), and where
+    its robot is recorded."""
+    best: dict[tuple[str, str], Best] = {}
+    for run, (bag, run_id) in runs:
+        known = best.get((run.task, run.strategy))
+        if known is None or run.q_star > known.q_star:
+            best[run.task, run.strategy] = Best(run.task, run.strategy, run.name, run.q_star, bag, run_id)
+    return [best[key] for key in sorted(best)]
 
 
 def _campaign_bags(folder: Path, plan: list[PlannedRun]) -> list[tuple[Path, str]]:
@@ -55,8 +72,9 @@ def _campaign_bags(folder: Path, plan: list[PlannedRun]) -> list[tuple[Path, str
     return [(bag, name) for bag, name in bags if bag.exists()]
 
 
-def _run_summaries(bags: list[tuple[Path, str | None]], say: Say) -> list[RunSummary]:
-    """The runs of `bags` (bag, name: None for a bag asked for by name), each counted once."""
+def _run_summaries(bags: list[tuple[Path, str | None]], say: Say) -> list[tuple[RunSummary, tuple[Path, str]]]:
+    """The runs of `bags` (bag, name: None for a bag asked for by name), each counted once,
+    each with its bag and run id."""
     runs, seen = [], set()
     for bag, name in bags:
         try:
@@ -75,7 +93,7 @@ def _run_summaries(bags: list[tuple[Path, str | None]], say: Say) -> list[RunSum
             seen.add(run_id)
             label = name or (bag.resolve().parent.name if bag.name == "bag" else bag.name)
             label = label if len(logs) == 1 else f"{label}:{run_id[:8]}"
-            runs.append(_run_summary(label, log))
+            runs.append((_run_summary(label, log), (bag, run_id)))
             if not log.finished:
                 say(f"{label}: unfinished, {log.last_complete() + 1} of {log.config.gens} generations")
     return runs

@@ -4,7 +4,8 @@ Per run: q*, best and median q and diversity per generation, descriptors of the 
 body. Across runs, grouped by task and strategy: boxplots of q* and pairwise two-sided
 Mann-Whitney U tests with Benjamini-Hochberg correction, as in the paper. Writes
 runs.csv, generations.csv, tests.csv, PNG figures (fitness, diversity, q*, descriptors
-per task) and summary.md into --out. A run that did not finish counts with the
+per task), summary.md and index.html (all of them in one page, with an animation of the
+best robot of each task and strategy in robots/, for a browser) into --out. A run that did not finish counts with the
 generations it completed (and says so). Given a campaign's folder (vsr-campaign), it
 analyses the campaign's runs, each named by its folder, into DIR/analysis; a run whose
 bag is unreadable (killed: vsr-bag recover mends it) or has no complete generation yet
@@ -40,8 +41,9 @@ def main(argv=None) -> int:
             analysis = analyze_campaign(options.bags[0], options.out, say=say)
         else:
             analysis = analyze_bags(options.bags, options.out, say=say)
-    except ValueError as error:
+    except ValueError as error:                    # a bag that is not a run's, or has no generation
         print(f"vsr-analyze: {error}", file=sys.stderr)
-        return 1
-    print(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (summary.md first)")
+        return 2
+    print(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (open index.html, or "
+          f"read summary.md)")
     return 0

@@ -117,5 +117,5 @@ def run_campaign(folder: Path, campaign: Campaign, settings: PoolSettings, say: 
     except ValueError as error:
         say(f"the analysis failed: {error}")
         return 1
-    say(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (summary.md first)")
+    say(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (open index.html)")
     return 0
