@@ -21,7 +21,7 @@ test-fast: setup-tests
 	$(VENV)/bin/python -m pytest -m "not slow"
 
 # A small complete evolution on the distributed system (recorder, archive, manager, a
-# learner and a worker per core, each in its own process; 16 s here on a quiet day), then its
+# learner and a worker per core, each in its own process; 15-16 s here on a quiet day), then its
 # best robot re-simulated from the bag and drawn into runs/demo/best.gif. It prints where
 # its results are; runs/demo is made anew.
 demo: setup

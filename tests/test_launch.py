@@ -2,6 +2,7 @@
 (A head host and nodes on other hosts: test_hosts.py.)"""
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -107,6 +108,8 @@ def test_vsr_launch_overwrite_replaces_the_run(tmp_path):
     assert again.returncode == 0, again.stderr + (out / "nodes.log").read_text()
     assert json.loads((out / "result.json").read_text())["seed"] == 3
     assert "results in" in again.stdout and (out / "finished.json").exists()
+    assert "starting the recorder, the archive, the manager, 1 learner and 1 worker" in again.stdout
+    assert re.search(r"\n1 learner and 1 worker up after \d+\.\d s\n", again.stdout), again.stdout
 
 
 def test_string_parameters_are_quoted_for_ros():

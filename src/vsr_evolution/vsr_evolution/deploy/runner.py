@@ -31,7 +31,7 @@ from vsr_evolution.deploy.pool import (
     pool_commands,
     stop,
 )
-from vsr_msgs.msg import CampaignStatus, RunStatus
+from vsr_msgs.msg import CampaignStatus, Heartbeat, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import Key
 from vsr_msgs_py.spin import signals_shut_down
@@ -88,6 +88,36 @@ class Progress:
                               eta=elapsed / learned * (self.episodes_total - episodes) if learned else float("nan"))
 
 
+class Joining:
+    """Whether every learner and worker of the pool, started at `started`, has beaten once:
+    heard until then, not after (a pool of a thousand workers beats a thousand times a second)."""
+
+    def __init__(self, node, trust: Trust, tag: str, settings: PoolSettings, started: float):
+        self.node, self.started, self.said = node, started, False
+        self.wanted = {kind: count for kind, count in (("learner", settings.learners), ("worker", settings.workers))
+                       if count}
+        self.tag = tag
+        self.heard: set[str] = set()
+        self.subscriptions = [trust.subscription(Heartbeat, topic, self._beat, topics.HEARTBEAT_QOS)
+                              for topic in (topics.LEARNERS, topics.WORKERS)] if self.wanted else []
+
+    def _beat(self, beat: Heartbeat) -> None:
+        if any(beat.server.startswith(f"/{kind}_{self.tag}_") for kind in self.wanted):
+            self.heard.add(beat.server)
+
+    def up(self) -> str:
+        """Once, when all are up: the line that says so ('' before and after)."""
+        if self.said or not self.wanted or any(
+                sum(server.startswith(f"/{kind}_{self.tag}_") for server in self.heard) < count
+                for kind, count in self.wanted.items()):
+            return ""
+        self.said = True
+        for subscription in self.subscriptions:
+            self.node.destroy_subscription(subscription)
+        counts = " and ".join(f"{count} {kind}{'s' * (count != 1)}" for kind, count in self.wanted.items())
+        return f"{counts} up after {time.monotonic() - self.started:.1f} s"
+
+
 class Runner:
     """Runs scheduled runs on a pool of its own, as the node `name`_`tag`; `report(status,
     heard)` is called every STATUS_PERIOD with the status (named `label`) of all the runs
@@ -118,6 +148,7 @@ class Runner:
             if folder not in logs:
                 logs[folder] = open(RunFolder(folder).nodes_log, "a")
             return logs[folder]
+        begun = time.monotonic()
         pool, own_server = self._pool(children, log_of(self.log_folder), server, own)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node(f"{self.name}_{self.tag}")
@@ -134,6 +165,7 @@ class Runner:
         trust.subscription(RunStatus, topics.STATUS, heard, HEARD)
         publish = trust.publisher(CampaignStatus, topics.CAMPAIGN, topics.CAMPAIGN_QOS) if self.publish else None
         started, told, code = time.monotonic(), 0.0, 0
+        joining = Joining(node, trust, self.tag, self.settings, begun)
         with signals_shut_down(watchdog=False):
             try:
                 while pending or flights:
@@ -144,6 +176,9 @@ class Runner:
                             del flights[flight.run_id]
                             self._finish(flight, progress)
                     pool.keep(self.say)
+                    said = joining.up()
+                    if said:
+                        self.say(said)
                     if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):
                         told = time.monotonic()
                         status = progress.status(self.label, told - started)
