@@ -14,10 +14,9 @@ from typing import Callable
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
 from vsr_evolution.core.settings import EXTRA
-from vsr_evolution.deploy.folder import RunFolder, recovered, recovered_topics
+from vsr_evolution.deploy.folder import RunFolder, holds_run, recovered, recovered_topics
 from vsr_evolution.deploy.pool import STOP_GRACE, Children, Pool, ending, executable, stop
 from vsr_msgs.msg import RunStatus
-from vsr_msgs_py import topics
 
 
 class Failed(Exception):
@@ -64,7 +63,7 @@ def resume_point(folder: RunFolder, config: RunConfig, say: Callable[[str], None
         return None
     try:
         held = recovered_topics(folder.bag)
-        if topics.RUN not in held or (topics.RUN_EXTRAS not in held and topics.RESULTS not in held):
+        if not holds_run(held):
             shutil.rmtree(folder.bag)
             say(f"{folder.bag} held no run (its recorder was killed first): {folder.path} starts afresh")
             return None

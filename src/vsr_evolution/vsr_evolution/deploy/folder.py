@@ -117,3 +117,10 @@ def recovered_topics(bag: Path) -> set[str]:
         except EmptyFile:
             return set()
         return set(check(bag).topics)
+
+
+def holds_run(held: set[str]) -> bool:
+    """Whether a bag holding the topics `held` holds something of a run: a result, or all of
+    its settings (a recorder killed as its run began may have recorded some of them only, and
+    one without /vsr/run_rules reads as a run of the rules of before 2026-12-20)."""
+    return topics.RUN in held and (topics.RESULTS in held or {topics.RUN_EXTRAS, topics.RUN_RULES} <= held)

@@ -6,7 +6,7 @@ from typing import Callable
 
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog
-from vsr_evolution.deploy.folder import RunFolder, recovered
+from vsr_evolution.deploy.folder import RunFolder, holds_run, recovered, recovered_topics
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
 from vsr_msgs.msg import CampaignStatus, RunStatus
@@ -14,10 +14,13 @@ from vsr_msgs.msg import CampaignStatus, RunStatus
 
 def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
     """The run of OUT's bag to go on with, recovered first if it was killed; ValueError
-    if OUT holds no run's bag."""
+    if OUT holds no run's bag, or one killed as its run began (nothing to go on from)."""
     bag = RunFolder(out).bag
     if not bag.exists():
         raise ValueError(f"{out} has no bag ({bag}) to resume from")
+    if not holds_run(recovered_topics(bag)):
+        raise ValueError(f"{bag} holds no result and not all of the run's settings (its recorder was killed as "
+                         f"the run began): nothing to go on from; start the run again (--overwrite)")
     return recovered(bag, say)
 
 
