@@ -10,6 +10,7 @@ from vsr_evolution.deploy.folder import RunFolder, holds_run, recovered, recover
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
 from vsr_msgs.msg import CampaignStatus, RunStatus
+from vsr_msgs_py import topics
 
 
 def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
@@ -18,7 +19,8 @@ def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
     bag = RunFolder(out).bag
     if not bag.exists():
         raise ValueError(f"{out} has no bag ({bag}) to resume from")
-    if not holds_run(recovered_topics(bag)):
+    held = recovered_topics(bag)
+    if topics.RUN in held and not holds_run(held):        # without /vsr/run, recovered says what it is
         raise ValueError(f"{bag} holds no result and not all of the run's settings (its recorder was killed as "
                          f"the run began): nothing to go on from; start the run again (--overwrite)")
     return recovered(bag, say)
