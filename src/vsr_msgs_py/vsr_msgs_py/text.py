@@ -16,3 +16,8 @@ def seconds(value: float) -> str:
 def figure(value: float) -> str:
     """A q or another figure from the wire with 3 decimals, or - if it is NaN or infinite."""
     return f"{value:.3f}" if math.isfinite(value) else NONE
+
+
+def plural(count: int, noun: str) -> str:
+    """'1 worker', '2 workers'."""
+    return f"{count} {noun}{'' if count == 1 else 's'}"

@@ -15,6 +15,7 @@ from vsr_evolution.analysis.page import Best, write_page
 from vsr_evolution.analysis.stages import Learning, Relearned, bo_effectiveness, potential
 from vsr_evolution.campaign.plan import Campaign, PlannedRun
 from vsr_evolution.core.runlog import RunLog, read_run, read_runs
+from vsr_msgs_py.text import plural
 
 Say = Callable[[str], None]
 
@@ -32,7 +33,7 @@ def analyze_bags(bags: list[Path], out: Path, *, say: Say) -> Analysis:
     bag that cannot be read, or holds no complete generation, is an error naming it."""
     runs = _run_summaries([(bag, None) for bag in bags], say)
     files = analyze([run for run, _ in runs], out)
-    files += write_page(out, files, best_runs(runs), f"{len(runs)} recorded run{'s' * (len(runs) != 1)}")
+    files += write_page(out, files, best_runs(runs), plural(len(runs), "recorded run"))
     return Analysis(len(runs), files, out)
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from vsr_evolution.analysis.report import analyze_bags, analyze_campaign
 from vsr_evolution.campaign.plan import FILE
+from vsr_msgs_py.text import plural
 
 
 def main(argv=None) -> int:
@@ -44,6 +45,6 @@ def main(argv=None) -> int:
     except ValueError as error:                    # a bag that is not a run's, or has no generation
         print(f"vsr-analyze: {error}", file=sys.stderr)
         return 2
-    print(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (open index.html, or "
-          f"read summary.md)")
+    print(f"{plural(analysis.runs, 'run')} analysed; {len(analysis.files)} files in {analysis.out}/ "
+          f"(open index.html, or read summary.md)")
     return 0

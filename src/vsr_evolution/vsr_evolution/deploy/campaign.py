@@ -14,6 +14,7 @@ from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
 from vsr_msgs.msg import CampaignStatus, RunStatus
+from vsr_msgs_py.text import plural
 from vsr_sim.body import to_text
 
 
@@ -117,5 +118,5 @@ def run_campaign(folder: Path, campaign: Campaign, settings: PoolSettings, say: 
     except ValueError as error:
         say(f"the analysis failed: {error}")
         return 1
-    say(f"{analysis.runs} runs analysed; {len(analysis.files)} files in {analysis.out}/ (open index.html)")
+    say(f"{plural(analysis.runs, 'run')} analysed; {len(analysis.files)} files in {analysis.out}/ (open index.html)")
     return 0

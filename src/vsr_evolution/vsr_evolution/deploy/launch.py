@@ -11,6 +11,7 @@ from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
 from vsr_msgs.msg import CampaignStatus, RunStatus
 from vsr_msgs_py import topics
+from vsr_msgs_py.text import plural
 
 
 def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
@@ -24,10 +25,6 @@ def resumed_run(out: Path, say: Callable[[str], None]) -> RunLog:
         raise ValueError(f"{bag} holds no result and not all of the run's settings (its recorder was killed as "
                          f"the run began): nothing to go on from; start the run again (--overwrite)")
     return recovered(bag, say)
-
-
-def plural(count: int, noun: str) -> str:
-    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: RunLog | None, record: bool,

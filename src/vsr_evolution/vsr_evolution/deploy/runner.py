@@ -35,6 +35,7 @@ from vsr_msgs.msg import CampaignStatus, Heartbeat, RunStatus
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import Key
 from vsr_msgs_py.spin import signals_shut_down
+from vsr_msgs_py.text import plural
 from vsr_msgs_py.trust import Trust
 
 STATUS_PERIOD = 1.0          # seconds between progress reports
@@ -114,7 +115,7 @@ class Joining:
         self.said = True
         for subscription in self.subscriptions:
             self.node.destroy_subscription(subscription)
-        counts = " and ".join(f"{count} {kind}{'s' * (count != 1)}" for kind, count in self.wanted.items())
+        counts = " and ".join(plural(count, kind) for kind, count in self.wanted.items())
         return f"{counts} up after {time.monotonic() - self.started:.1f} s"
 
 
