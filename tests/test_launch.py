@@ -9,7 +9,14 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import executable, output, processes_on_domain, start
+import rclpy
+from ros_helpers import executable, key, output, processes_on_domain, start
+
+from vsr_evolution.deploy.pool import PoolSettings
+from vsr_evolution.deploy.runner import Joining
+from vsr_msgs.msg import Heartbeat
+from vsr_msgs_py import topics
+from vsr_msgs_py.trust import Trust
 
 RUN_YAML = """\
 manager:
@@ -90,9 +97,12 @@ def test_a_domain_rclpy_or_fast_dds_would_refuse_is_named_first(tmp_path, domain
 
 def test_vsr_launch_replaces_nothing_unless_told(tmp_path):
     (tmp_path / "generations.csv").write_text("hours of work\n")
-    refused = run("vsr-launch", "--out", str(tmp_path))
+    small = ["--pop", "2", "--gens", "1", "--evals", "2", "--n0", "1", "--workers", "1"]   # should it start
+    refused = run("vsr-launch", *small, "--out", str(tmp_path))
     assert refused.returncode == 2 and f"--out {tmp_path} is not empty (generations.csv)" in refused.stderr
-    assert f"--resume {tmp_path}" in refused.stderr and "--overwrite" in refused.stderr
+    assert "go on with its run" not in refused.stderr and "--overwrite" in refused.stderr   # no bag to resume
+    (tmp_path / "bag").mkdir()
+    assert f"go on with its run (--resume {tmp_path})" in run("vsr-launch", *small, "--out", str(tmp_path)).stderr
     assert (tmp_path / "generations.csv").read_text() == "hours of work\n"
 
 
@@ -109,7 +119,22 @@ def test_vsr_launch_overwrite_replaces_the_run(tmp_path):
     assert json.loads((out / "result.json").read_text())["seed"] == 3
     assert "results in" in again.stdout and (out / "finished.json").exists()
     assert "starting the recorder, the archive, the manager, 1 learner and 1 worker" in again.stdout
-    assert re.search(r"\n1 learner and 1 worker up after \d+\.\d s\n", again.stdout), again.stdout
+    assert "--overwrite: removed bag, nodes.log, result.json, generations.csv, finished.json, run.log" in again.stdout
+
+
+def test_the_pool_is_said_up_once_each_of_its_learners_and_workers_has_beaten(ros_context):
+    node = rclpy.create_node("joining", context=ros_context)
+    try:
+        settings = PoolSettings(learners=1, workers=2, slots=0, verify=0.0, key=None, discovery=None)
+        joining = Joining(node, Trust(node, key()), "t1", settings, time.monotonic())
+        for server in ("/worker_t1_0/evaluate_episode", "/worker_t2_1/evaluate_episode", "/learner_t1_0/learn"):
+            joining._beat(Heartbeat(server=server))            # another pool's worker does not count
+        assert joining.up() == ""
+        joining._beat(Heartbeat(server="/worker_t1_1/evaluate_episode"))
+        assert re.fullmatch(r"1 learner and 2 workers up after \d+\.\d s", joining.up())
+        assert joining.up() == "" and not node.get_subscriptions_info_by_topic(topics.WORKERS)    # said once
+    finally:
+        node.destroy_node()
 
 
 def test_string_parameters_are_quoted_for_ros():

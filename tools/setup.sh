@@ -33,30 +33,38 @@ clock() { printf '%d:%02d' $(($1 / 60)) $(($1 % 60)); }
 # run STEP FIX CMD...: run CMD with its output in a log; on failure show the log's tail.
 # A step that takes longer than TICK seconds says that it is alive: its time so far, the
 # build's own progress if its log shows one ([12/345] or [ 40%]), and the time it took
-# when it last ran on this machine (.cache/timings, which `make clean` keeps).
+# when it last ran on this machine (.cache/timings, which `make clean` keeps). CMD runs in
+# the foreground, so Ctrl-C stops it with the set-up.
 TICK=20
 run() {
   local step=$1 fix=$2; shift 2
-  local name=${step// /_} started=$SECONDS
-  local log="$cache/logs/$name.log" timing="$cache/timings/$name" last="" next=$TICK pid progress
+  local name=${step// /_} started=$SECONDS rc=0 ticker
+  local log="$cache/logs/$name.log" timing="$cache/timings/$name"
   mkdir -p "$cache/logs" "$cache/timings"
-  [ -f "$timing" ] && last="; last time here $(clock "$(cat "$timing")")"
-  "$@" >"$log" 2>&1 &
-  pid=$!
-  while kill -0 "$pid" 2>/dev/null; do
-    sleep 1
-    if (( SECONDS - started >= next )); then
-      next=$((next + TICK))
-      progress=$(grep -aoE '\[[0-9]+/[0-9]+\]|\[ *[0-9]+%\]' "$log" | tail -n 1 || true)
-      say "  ... $step: $(clock $((SECONDS - started)))${progress:+, build at $progress}$last"
-    fi
-  done
-  if ! wait "$pid"; then
+  : >"$log"
+  tick "$step" "$log" "$timing" "$$" &
+  ticker=$!
+  "$@" >"$log" 2>&1 || rc=$?
+  kill "$ticker" 2>/dev/null || true
+  wait "$ticker" 2>/dev/null || true
+  if [ "$rc" -ne 0 ]; then
     tail -n 25 "$log" >&2
     fail "$step" "$fix (full log: $log)"
   fi
   echo $((SECONDS - started)) >"$timing"
   (( SECONDS - started < TICK )) || say "  $step took $(clock $((SECONDS - started)))"
+}
+
+# tick STEP LOG TIMING PARENT: every TICK seconds, while PARENT (the set-up) lives, a line
+# saying that STEP is still running.
+tick() {
+  local last="" progress elapsed=0
+  [ -f "$3" ] && last="; last time here $(clock "$(cat "$3")")"
+  while sleep "$TICK" && kill -0 "$4" 2>/dev/null; do
+    elapsed=$((elapsed + TICK))
+    progress=$(grep -aoE '\[[0-9]+/[0-9]+\]|\[ *[0-9]+%\]' "$2" | tail -n 1 || true)
+    say "  ... $1: $(clock "$elapsed")${progress:+, build at $progress}$last"
+  done
 }
 
 # fresh NAME INPUT...: true when the stamp NAME matches the hash of the INPUT files.
@@ -152,7 +160,7 @@ evogym_wheel() {
     grep -q "^version = \"$version\"" "$sdist/pyproject.toml" \
       || fail "evogym patch" "evogym's pyproject.toml no longer has 'version = \"$EVOGYM_VERSION\"': update tools/setup.sh"
   fi
-  run "evogym build" "install cmake g++ libglu1-mesa-dev libxrandr-dev libxinerama-dev libxcursor-dev libxi-dev, then: make setup" \
+  run "evogym build $build" "install cmake g++ libglu1-mesa-dev libxrandr-dev libxinerama-dev libxcursor-dev libxi-dev, then: make setup" \
     pip wheel -v --no-deps --no-build-isolation --ignore-requires-python -w "$dir" "$sdist"
   wheel=$(ls "$dir"/evogym-*-$tag-*.whl | head -n 1)
   rm -rf "$tree"

@@ -32,21 +32,20 @@ from vsr_msgs_py.signing import ENV, key_of
 PARENT = "VSR_PARENT"        # the PID of the process whose death ends the node
 PR_SET_PDEATHSIG = 1         # prctl(2): the signal a process gets when its parent dies
 EXIT_GRACE = 8.0             # seconds the teardown may take (vsr-launch waits 10 s, then SIGKILLs)
-FAST_DDS_DOMAINS = 233       # Fast DDS's ports, 7400 + 250 * domain + 11 and up, pass 65535 from domain 233 on
+DDS_DOMAINS = 233            # RTPS ports, 7400 + 250 * domain + 11 and up, pass 65535 from domain 233 on
 
 
 def domain_error() -> str:
     """What is wrong with $ROS_DOMAIN_ID ('' if nothing), to be told before rclpy starts:
-    rcl refuses a non-integer only inside rclpy.init, with a traceback, and Fast DDS one
-    above 232 only as each node opens its ports, after every node has started."""
+    rcl refuses a non-integer only inside rclpy.init, with a traceback, and DDS one above
+    232 only as each node opens its ports, after every node has started."""
     given = os.environ.get("ROS_DOMAIN_ID", "")
     if not given:
         return ""
-    if not given.isdigit():
-        return f"ROS_DOMAIN_ID must be an integer, 0 to {FAST_DDS_DOMAINS - 1} with Fast DDS; got {given!r}"
-    if int(given) >= FAST_DDS_DOMAINS and os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") == \
-            "rmw_fastrtps_cpp":
-        return f"ROS_DOMAIN_ID {given} is above {FAST_DDS_DOMAINS - 1}, the largest domain Fast DDS has ports for"
+    if not (given.isascii() and given.isdigit()):
+        return f"ROS_DOMAIN_ID must be an integer, 0 to {DDS_DOMAINS - 1}; got {given!r}"
+    if int(given) >= DDS_DOMAINS:
+        return f"ROS_DOMAIN_ID {given} is above {DDS_DOMAINS - 1}, the largest domain whose DDS ports fit"
     return ""
 
 
@@ -66,8 +65,9 @@ def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace
     except ValueError as error:
         print(f"{parser.prog}: {error}", file=sys.stderr)
         return 2
-    if domain_error():
-        print(f"{parser.prog}: {domain_error()}", file=sys.stderr)
+    domain = domain_error()
+    if domain:
+        print(f"{parser.prog}: {domain}", file=sys.stderr)
         return 2
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     end_with_parent()

@@ -72,7 +72,7 @@ def _draw(best: Best, out: Path) -> tuple[str, Path | None]:
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         replayed = replayed_robot(best.bag, best.run_id, None, 0, True, path)
-    except (OSError, ValueError, RuntimeError) as error:
+    except Exception as error:             # the page, after hours of a campaign, is written all the same
         said = f"{best.task}, {paper_name(best.strategy)}: the robot of {best.run} could not be drawn: {error}"
         return f"<p>{html.escape(said)}</p>", None
     check = "replayed bit for bit" if replayed.q == replayed.recorded_q else f"replayed q {replayed.q:.3f} DIFFERS"

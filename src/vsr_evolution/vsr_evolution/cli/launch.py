@@ -22,7 +22,7 @@ from pathlib import Path
 
 from vsr_evolution.core.options import input_error, parse_run_args, run_parser
 from vsr_evolution.core.run import RunConfig
-from vsr_evolution.deploy.folder import BAG
+from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.launch import launch_run, resumed_run
 from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings, start_errors
 from vsr_msgs.msg import RunStatus
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
             config, out = resumed.config, options.resume
         else:
             options, config = parse_run_args(parser, argv, lambda given: start_errors(given, given.out or Path()),
-                                             resumable=True)
+                                             resumable=lambda out: RunFolder(out).bag.exists())
             resumed, out = None, options.out
         code = launch_run(config, out, pool_settings(options), resumed, not options.no_record, say, report,
                           options.overwrite)

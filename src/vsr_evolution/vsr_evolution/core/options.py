@@ -1,5 +1,5 @@
 """A run's settings as command-line options: one per RunConfig field with the paper's
-defaults, --out and --params-file (a manager's ROS 2 parameters file, which the command
+defaults, --out, --overwrite and --params-file (a manager's ROS 2 parameters file, which the command
 line overrides), shared by vsr-evolve and vsr-launch."""
 import argparse
 import dataclasses
@@ -76,12 +76,12 @@ def params_file_defaults(parser: argparse.ArgumentParser, path: Path) -> dict:
 
 
 def parse_run_args(parser: argparse.ArgumentParser, argv=None,
-                   more: Callable[[argparse.Namespace], list[str]] | None = None, resumable: bool = False
-                   ) -> tuple[argparse.Namespace, RunConfig]:
+                   more: Callable[[argparse.Namespace], list[str]] | None = None,
+                   resumable: Callable[[Path], bool] = lambda out: False) -> tuple[argparse.Namespace, RunConfig]:
     """Options and RunConfig of a command line, the params file's settings first. Every
-    error in them, in --out (of a command that can --resume, if `resumable`) and in what
-    `more` finds in the options ends the program, before anything is written, all of
-    them named (input_error)."""
+    error in them, in --out (which the command could --resume, if `resumable` says so) and
+    in what `more` finds in the options ends the program, before anything is written, all
+    of them named (input_error)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     options = parser.parse_args(argv)
     if options.params_file:
@@ -99,14 +99,14 @@ def parse_run_args(parser: argparse.ArgumentParser, argv=None,
     return options, config
 
 
-def out_errors(out: Path, overwrite: bool, resumable: bool = False) -> list[str]:
+def out_errors(out: Path, overwrite: bool, resumable: Callable[[Path], bool] = lambda out: False) -> list[str]:
     """What keeps a new run from writing into `out`: a file of that name, or a folder with
     something in it (unless `overwrite`): nothing computed is replaced unasked."""
     if out.exists() and not out.is_dir():
         return [f"--out {out} is a file, not a folder"]
     held = sorted(path.name for path in out.iterdir()) if out.is_dir() else []
     if held and not overwrite:
-        go_on = f", go on with its run (--resume {out})" if resumable else ""
+        go_on = f", go on with its run (--resume {out})" if resumable(out) else ""
         return [f"--out {out} is not empty ({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): choose a new "
                 f"folder{go_on}, or replace the run in it (--overwrite)"]
     return []

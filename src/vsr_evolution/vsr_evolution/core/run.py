@@ -56,18 +56,18 @@ class RunConfig:
     def errors(self) -> list[str]:
         """Every setting that is wrong, each with what it must be (all of them, so a user
         mends a command line once); a setting that depends on a wrong one is not judged."""
-        errors = []
+        errors, wrong = [], set()
         for check, value in ((check_strategy, self.strategy), (profile, self.profile),
                              (lambda task: make_task(task, self.distance_inputs_always, offset=(0, 0)), self.task)):
             try:
                 check(value)
             except ValueError as error:
                 errors.append(str(error))
+                wrong.add(check)
         if self.on_instability not in ON_INSTABILITY:
             errors.append(f"on_instability must be one of {', '.join(ON_INSTABILITY)}, got {self.on_instability!r}")
         if self.similar_ties not in SIMILAR_TIES:
             errors.append(f"similar_ties must be one of {', '.join(SIMILAR_TIES)}, got {self.similar_ties!r}")
-        wrong = set()
         for name in ("pop", "gens", "evals", "n0", "tournament", "seed", "teacher_samples"):
             value, least = getattr(self, name), 0 if name in ("seed", "teacher_samples") else 1
             if isinstance(value, bool) or not isinstance(value, int) or value < least:
@@ -91,7 +91,7 @@ class RunConfig:
             except ValueError as error:
                 errors.append(str(error))
             else:
-                errors += self._fixed_errors(len(bodies)) if not wrong & {"pop", "gens"} else []
+                errors += self._fixed_errors(len(bodies)) if not wrong & {"pop", "gens", check_strategy} else []
         return errors
 
     def _fixed_errors(self, bodies: int) -> list[str]:

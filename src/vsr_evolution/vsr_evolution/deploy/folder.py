@@ -33,11 +33,17 @@ class RunFolder:
     def nodes_log(self) -> Path:
         return self.path / NODES_LOG
 
-    def clear(self) -> None:
-        """Remove the files of a run from the folder (its key and anything else stay)."""
-        shutil.rmtree(self.bag, ignore_errors=True)
-        for name in (NODES_LOG, RESULT, GENERATIONS, FINISHED, RUN_LOG):
-            (self.path / name).unlink(missing_ok=True)
+    def clear(self) -> list[str]:
+        """Remove the files of a run from the folder (its key and anything else stay); the
+        names of those it held."""
+        held = [name for name in (BAG, NODES_LOG, RESULT, GENERATIONS, FINISHED, RUN_LOG)
+                if (self.path / name).exists()]
+        for name in held:
+            if name == BAG:
+                shutil.rmtree(self.bag)
+            else:
+                (self.path / name).unlink()
+        return held
 
     def episodes(self) -> int:
         """The episodes of a run whose files are written (the last row of its generations.csv)."""

@@ -34,11 +34,14 @@ def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: Ru
     before anything starts if OUT holds a recorded run already (unless `overwrite`: then
     its files are removed first) or the key is unreadable."""
     folder = RunFolder(out)
-    if overwrite and not resumed:
-        folder.clear()
-    if not resumed and record and folder.bag.exists():
-        raise ValueError(f"{folder.bag} exists: a run was recorded there; --resume {out} or choose another --out")
     key_file, key = pool_key(settings.key, out, say)
+    if overwrite and not resumed:
+        removed = folder.clear()
+        if removed:
+            say(f"--overwrite: removed {', '.join(removed)} from {out}")
+    if not resumed and record and folder.bag.exists():
+        raise ValueError(f"{folder.bag} exists: a run was recorded there; --resume {out}, --overwrite, or choose "
+                         f"another --out")
     run_id = resumed.run if resumed else uuid.uuid4().hex
     scheduled = Scheduled(config, folder, config.pop * config.gens, resumed=resumed, run_id=run_id)
 

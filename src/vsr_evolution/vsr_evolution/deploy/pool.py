@@ -111,7 +111,8 @@ def start_errors(options: argparse.Namespace, folder: Path) -> list[str]:
             Key.load(path)
         except ValueError as error:
             errors.append(str(error))
-    return errors + ([domain_error()] if domain_error() else [])
+    domain = domain_error()
+    return errors + ([domain] if domain else [])
 
 
 def pool_key(given: Path | None, folder: Path, say: Callable[[str], None]) -> tuple[Path, Key]:

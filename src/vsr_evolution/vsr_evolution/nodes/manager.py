@@ -244,13 +244,13 @@ class Manager(Node):
                 if (j.generation, j.robot) in self.log.results}
 
     def count(self, results, replayed=False) -> None:
-        for result in results:
-            with self.status_lock:
+        with self.status_lock:                 # a status is never of a half-counted result
+            for result in results:
                 self.learning.pop((result.generation, result.robot), None)
-            self.jobs_done += 1
-            self.episodes += len(result.q)
-            self.replayed += replayed
-            self.learned_episodes += 0 if replayed else len(result.q)
+                self.jobs_done += 1
+                self.episodes += len(result.q)
+                self.replayed += replayed
+                self.learned_episodes += 0 if replayed else len(result.q)
 
     def report(self, stats) -> None:
         """The figures of a finished generation, after the status (a resumed run publishes
@@ -302,8 +302,9 @@ class Manager(Node):
         for name, job in self.dispatcher.offers(lambda n: self.learners[n].server_is_ready()):
             goal = Learn.Goal(job=self.trust.sign(job_to_msg(job, self.run_id)))
             self.first_offer = self.first_offer or time.monotonic()
-            self.learners[name].send_goal_async(goal, lambda feedback, j=job: self.on_feedback(j, feedback)) \
-                .add_done_callback(lambda future, n=name, j=job: self.on_goal(n, j, future))
+            sent = self.learners[name].send_goal_async(
+                goal, lambda feedback, n=name, j=job: self.on_feedback(n, j, feedback))
+            sent.add_done_callback(lambda future, n=name, j=job: self.on_goal(n, j, future))
 
     def on_goal(self, name: str, job, future) -> None:
         if self.gone:
@@ -316,9 +317,11 @@ class Manager(Node):
                 self.ask_result(name, job, handle)
             self.hand_out()                              # its next offer, or another learner's
 
-    def on_feedback(self, job, feedback) -> None:
-        with self.status_lock:
-            self.learning[job.generation, job.robot] = min(feedback.feedback.samples_done, self.config.evals)
+    def on_feedback(self, name: str, job, feedback) -> None:
+        """The samples a learner has done of a job it holds (a job counted, or taken from it, no longer counts)."""
+        with self.lock, self.status_lock:
+            if self.dispatcher.wanted(name, job):
+                self.learning[job.generation, job.robot] = min(feedback.feedback.samples_done, self.config.evals)
 
     def on_result(self, name: str, job, future) -> None:
         if self.gone:
