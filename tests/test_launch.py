@@ -92,7 +92,8 @@ def test_a_domain_rclpy_or_fast_dds_would_refuse_is_named_first(tmp_path, domain
     result = subprocess.run(args, capture_output=True, text=True, timeout=120,
                             env=os.environ | {"ROS_DOMAIN_ID": domain})
     assert result.returncode == 2 and problem in result.stderr and "Traceback" not in result.stderr, result.stderr
-    assert not out.exists()
+    if "{out}" in command:                         # a command that would write a folder leaves none
+        assert not out.exists()
 
 
 def test_vsr_launch_replaces_nothing_unless_told(tmp_path):
@@ -129,10 +130,10 @@ def test_the_pool_is_said_up_once_each_of_its_learners_and_workers_has_beaten(ro
         joining = Joining(node, Trust(node, key()), "t1", settings, time.monotonic())
         for server in ("/worker_t1_0/evaluate_episode", "/worker_t2_1/evaluate_episode", "/learner_t1_0/learn"):
             joining._beat(Heartbeat(server=server))            # another pool's worker does not count
-        assert joining.up() == ""
+        assert joining.announcement() == ""
         joining._beat(Heartbeat(server="/worker_t1_1/evaluate_episode"))
-        assert re.fullmatch(r"1 learner and 2 workers up after \d+\.\d s", joining.up())
-        assert joining.up() == "" and not node.get_subscriptions_info_by_topic(topics.WORKERS)    # said once
+        assert re.fullmatch(r"1 learner and 2 workers up after \d+\.\d s", joining.announcement())
+        assert joining.announcement() == "" and not node.get_subscriptions_info_by_topic(topics.WORKERS)    # said once
     finally:
         node.destroy_node()
 

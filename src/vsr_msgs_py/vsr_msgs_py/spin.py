@@ -52,8 +52,9 @@ def domain_error() -> str:
 def run(parser: argparse.ArgumentParser, make_node: Callable[[argparse.Namespace], Node],
         argv: list[str] | None = None) -> int:
     """Spin the node until it or the process is stopped; the exit code is the node's
-    `exit_code` attribute if it has one (a node that finishes its work sets it), 2 if
-    making the node raised ValueError (bad settings, whose message is printed). The
+    `exit_code` attribute if it has one (a node that finishes its work sets it), 2 for an
+    unreadable key, a bad ROS_DOMAIN_ID, or a ValueError from making the node (bad
+    settings), whose message is printed. The
     executor is single-threaded: what must not wait for a node's work (heartbeats) has
     threads of its own."""
     argv = sys.argv if argv is None else argv

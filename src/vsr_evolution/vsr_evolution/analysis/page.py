@@ -54,7 +54,7 @@ def write_page(out: Path, files: list[Path], best: list[Best], title: str) -> li
         parts.append(markdown.markdown(summary.read_text(), extensions=["tables"]))
     figures = [f for f in files if f.suffix == ".png"]
     if figures:
-        parts += ["<h2>Figures</h2>"] + [_figure(f.name, f.stem.replace("_", " ")) for f in figures]
+        parts += ["<h2>Figures</h2>"] + [_image(f.name, f.stem.replace("_", " ")) for f in figures]
     tables = [f for f in files if f.suffix == ".csv"]
     if tables:
         parts += ["<h2>Tables</h2>"] + [_table(f) for f in tables]
@@ -78,10 +78,10 @@ def _draw(best: Best, out: Path) -> tuple[str, Path | None]:
     check = "replayed bit for bit" if replayed.q == replayed.recorded_q else f"replayed q {replayed.q:.3f} DIFFERS"
     caption = (f"{best.task}, {paper_name(best.strategy)}: q* {best.q_star:.3f} ({best.run}, generation "
                f"{replayed.generation}, robot {replayed.robot}; {check})")
-    return _figure(f"{ROBOTS}/{path.name}", caption), path
+    return _image(f"{ROBOTS}/{path.name}", caption), path
 
 
-def _figure(src: str, caption: str) -> str:
+def _image(src: str, caption: str) -> str:
     return (f'<figure><img src="{html.escape(src)}" alt="{html.escape(caption)}">'
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from vsr_evolution.core.run import GenerationStats, RunResult
 
+GENERATIONS, RESULT, RUN_LOG = "generations.csv", "result.json", "run.log"       # their names
 GENERATION_FIELDS = ("generation", "best_q", "median_q", "diversity", "episodes", "unstable")
 
 

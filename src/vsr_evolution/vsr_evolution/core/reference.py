@@ -11,7 +11,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from vsr_evolution.core.records import write_generations, write_result
+from vsr_evolution.core.records import GENERATIONS, RESULT, RUN_LOG, write_generations, write_result
 from vsr_evolution.core.run import RunConfig, RunResult, evolve
 from vsr_learner.job import run_job
 
@@ -23,7 +23,7 @@ def evolve_locally(config: RunConfig, out: Path, jobs: int = 1) -> RunResult:
     started = time.monotonic()
     total_jobs = config.pop * config.gens
     bar = tqdm(total=total_jobs, unit="robot", desc="learning", file=sys.stderr)
-    log = open(out / "run.log", "w")
+    log = open(out / RUN_LOG, "w")
     log.write(f"host {platform.node()}\nstarted {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
               f"command {' '.join(sys.argv)}\njobs {jobs}\n"
               f"evogym {importlib.metadata.version('evogym')}\n")
@@ -56,8 +56,8 @@ def evolve_locally(config: RunConfig, out: Path, jobs: int = 1) -> RunResult:
         if pool:
             pool.close()
             pool.join()
-    write_generations(out / "generations.csv", run.generations)
-    write_result(out / "result.json", run)
+    write_generations(out / GENERATIONS, run.generations)
+    write_result(out / RESULT, run)
     log.write(f"finished in {time.monotonic() - started:.1f} s\n")
     log.close()
     return run

@@ -10,6 +10,7 @@ from typing import Callable
 import numpy as np
 
 from vsr_evolution.campaign.plan import FILE, PRESETS, Campaign, PlannedRun
+from vsr_evolution.core.records import RESULT
 from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.pool import PoolSettings, pool_key
 from vsr_evolution.deploy.runner import Progress, Runner, Scheduled
@@ -48,7 +49,7 @@ def settled_campaign(name: str | None, out: Path | None, resume: Path | None) ->
 def best_in(folder: Path) -> Callable[[Path], tuple[float, str]]:
     """The `best` of PlannedRun.resolved: (q*, body text) of a finished run of the campaign."""
     def best(run: Path) -> tuple[float, str]:
-        result = json.loads((folder / run / "result.json").read_text())
+        result = json.loads((folder / run / RESULT).read_text())
         return result["q_star"], to_text(np.array(result["body"]))
     return best
 

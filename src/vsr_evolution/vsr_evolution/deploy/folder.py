@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from vsr_evolution.core.records import GENERATIONS, RESULT, RUN_LOG
 from vsr_evolution.core.run import RunConfig
 from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_msgs_py import topics
@@ -15,10 +16,7 @@ from vsr_msgs_py.bag import EmptyFile, IncompleteBag, check, recover
 
 BAG = "bag"
 NODES_LOG = "nodes.log"
-RESULT = "result.json"
-GENERATIONS = "generations.csv"
 FINISHED = "finished.json"
-RUN_LOG = "run.log"
 
 
 @dataclass(frozen=True)

@@ -106,7 +106,7 @@ class Joining:
         if any(beat.server.startswith(f"/{kind}_{self.tag}_") for kind in self.wanted):
             self.heard.add(beat.server)
 
-    def up(self) -> str:
+    def announcement(self) -> str:
         """Once, when all are up: the line that says so ('' before and after)."""
         if self.said or not self.wanted or any(
                 sum(server.startswith(f"/{kind}_{self.tag}_") for server in self.heard) < count
@@ -177,7 +177,7 @@ class Runner:
                             del flights[flight.run_id]
                             self._finish(flight, progress)
                     pool.keep(self.say)
-                    said = joining.up()
+                    said = joining.announcement()
                     if said:
                         self.say(said)
                     if time.monotonic() - told >= STATUS_PERIOD or not (pending or flights):

@@ -44,7 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from vsr_evolution.core.dispatch import MAX_TRIES, OFFER_TIMEOUT, Change, Dispatcher, agrees
-from vsr_evolution.core.records import write_generations, write_result
+from vsr_evolution.core.records import GENERATIONS, RESULT, RUN_LOG, write_generations, write_result
 from vsr_evolution.core.run import RunConfig, evolve
 from vsr_evolution.core.runlog import RunLog, read_run
 from vsr_evolution.core.settings import config_of, settings
@@ -172,9 +172,9 @@ class Manager(Node):
         try:
             result = evolve(self.config, self.evaluate, self.report)
             self.out.mkdir(parents=True, exist_ok=True)
-            write_generations(self.out / "generations.csv", result.generations)
-            write_result(self.out / "result.json", result)
-            with open(self.out / "run.log", "a") as log:
+            write_generations(self.out / GENERATIONS, result.generations)
+            write_result(self.out / RESULT, result)
+            with open(self.out / RUN_LOG, "a") as log:
                 log.write(f"manager on {platform.node()}: finished in {time.monotonic() - self.started:.1f} s; "
                           f"verified {self.verified} results again ({self.verified} episodes, "
                           f"{1000 * self.verified / max(self.learned_episodes, 1):.1f} per 1000 learned)\n")
