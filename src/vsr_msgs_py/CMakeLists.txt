@@ -26,6 +26,12 @@ find_package(ament_cmake_python REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(action_msgs REQUIRED)
+if(SKBUILD)
+  # The pip build serves rclpy, which uses only the C type supports: skip the C++
+  # generator and type supports (18 s instead of 28 here). A colcon build keeps them for
+  # C++ nodes and rosbag2.
+  list(FILTER AMENT_EXTENSIONS_rosidl_generate_idl_interfaces EXCLUDE REGEX "_cpp:")
+endif()
 
 file(GLOB interface_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" msg/*.msg srv/*.srv action/*.action)
 list(SORT interface_files)
