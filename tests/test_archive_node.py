@@ -79,6 +79,9 @@ def test_archive_node(ros_context, executor):
         bad = result_to_msg(RESULTS[2], RUN)
         bad.samples[0].q = math.nan                      # dropped with a logged error
         results.publish(bad)
+        for publisher in (run_pub, generations, results):  # CDR that does not decode: one line each
+            for garbage in (b"\x00\x01\x00\x00" + b"\xff" * 64, b"\x00\x01\x00\x00\x07"):
+                publisher.publisher.publish(garbage)
         generations.publish(Generation(run=RUN, generation=0, bodies=[body_to_msg(b) for b in BODIES],
                                        parents=[-1] * SIZE))
         wait_for(executor, get_status, {(RUN, 0): (2, SIZE)})
@@ -156,4 +159,6 @@ def test_archive_node(ros_context, executor):
     assert "a run's settings do not change" in log
     assert "dropped generation 4294967295 of run 'run-a'" in log, log
     assert "run run-b is learned to its end: forgotten" in log
+    assert "dropped a message on /vsr/results: it does not decode" in log
+    assert "error state is being overwritten" not in log                 # rcutils' blocks, unprefixed
 

@@ -7,6 +7,7 @@ import time
 from typing import Callable
 
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from vsr_msgs_py.signing import Key
 
@@ -55,8 +56,15 @@ class Trust:
     def subscription(self, kind, topic: str, callback: Callable, qos, node: Node | None = None, **options):
         """A subscription (of our node, or of `node`) that passes on only signed messages,
         and keeps serving when the callback raises ValueError (a message that fails its
-        checks: logged, dropped)."""
-        def take(msg):
+        checks: logged, dropped). It takes the CDR bytes and decodes them here: a message
+        that does not decode is then one rejection, where rmw's own decoding would leave
+        rcutils' error state set and print a block for each next one."""
+        def take(data: bytes):
+            try:
+                msg = deserialize_message(data, kind)
+            except Exception as error:
+                self.reject(f"dropped a message on {topic}: it does not decode ({error})")
+                return
             if not self.signed(msg, f"a message on {topic}"):
                 return
             try:
@@ -65,4 +73,4 @@ class Trust:
                 self.reject(f"dropped a message on {topic}: {error}")
             except Exception as error:              # a check that does not know this message yet
                 self.reject(f"dropped a message on {topic}: {type(error).__name__}: {error}")
-        return (node or self.node).create_subscription(kind, topic, take, qos, **options)
+        return (node or self.node).create_subscription(kind, topic, take, qos, raw=True, **options)
