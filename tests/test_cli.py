@@ -27,6 +27,7 @@ def test_vsr_evolve_repeats_byte_for_byte_with_any_number_of_jobs(tmp_path):
                                                        "--jobs", jobs), "ac", "12"))
     for name, result in zip("ac", results):
         assert "generation 2/2: best q" in result.stdout and "ETA" in result.stdout
+        assert "18/18" in result.stderr and "episode/s" in result.stderr   # a bar of episodes
         outputs.append([(tmp_path / name / f).read_bytes() for f in ("generations.csv", "result.json")])
     assert outputs[0] == outputs[1]
     lines = outputs[0][0].decode().splitlines()

@@ -119,6 +119,12 @@ def test_analyze_two_runs(runs, tmp_path):
     q_star = float(rows[1].split(",")[4])
     assert q_star == json.loads((runs / "a" / "result.json").read_text())["q_star"]
     assert "## steps" in (out / "summary.md").read_text()
+    (out / "runs.csv").write_text("an earlier analysis\n")
+    refused = run("vsr-analyze", runs / "a" / "bag", "--out", out, ok=False)
+    assert refused.returncode == 2 and f"--out {out} is not empty" in refused.stderr
+    assert "--overwrite" in refused.stderr and (out / "runs.csv").read_text() == "an earlier analysis\n"
+    run("vsr-analyze", runs / "a" / "bag", "--out", out, "--overwrite")
+    assert len((out / "runs.csv").read_text().splitlines()) == 2
 
 
 def flushed(bag, topic):
@@ -235,6 +241,7 @@ def test_bad_bags_are_named(tmp_path, damage, problem, on_resume):
         result = run(*command, ok=False)
         assert result.returncode in (1, 2) and expected in result.stderr, (command, result.stderr)
         assert "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists()                 # a failed analysis leaves nothing behind
 
 
 

@@ -56,14 +56,16 @@ class LearningResult:
         return self.X[self.best_index]
 
 
-def run_job(job: LearningJob) -> LearningResult:
-    """Learn one body's brain, every episode in this process."""
+def run_job(job: LearningJob, on_episode: Callable[[], None] = lambda: None) -> LearningResult:
+    """Learn one body's brain, every episode in this process; `on_episode` is called
+    after each (for progress)."""
     arenas, unstable = _arenas(job), []
 
     def episode(x: np.ndarray) -> float:
         arena = arenas(len(unstable))
         q = arena.run(x)
         unstable.append(bool(arena.unstable))
+        on_episode()
         return q
     samples = learn(episode, job_learning(job))
     return LearningResult(job.generation, job.robot, np.array(samples.X), np.array(samples.q),

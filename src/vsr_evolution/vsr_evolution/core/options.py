@@ -99,16 +99,18 @@ def parse_run_args(parser: argparse.ArgumentParser, argv=None,
     return options, config
 
 
-def out_errors(out: Path, overwrite: bool, resumable: Callable[[Path], bool] = lambda out: False) -> list[str]:
-    """What keeps a new run from writing into `out`: a file of that name, or a folder with
-    something in it (unless `overwrite`): nothing computed is replaced unasked."""
+def out_errors(out: Path, overwrite: bool, resumable: Callable[[Path], bool] = lambda out: False,
+               what: str = "run") -> list[str]:
+    """What keeps a new run (or another `what`) from writing into `out`: a file of that
+    name, or a folder with something in it (unless `overwrite`): nothing computed is
+    replaced unasked."""
     if out.exists() and not out.is_dir():
         return [f"--out {out} is a file, not a folder"]
     held = sorted(path.name for path in out.iterdir()) if out.is_dir() else []
     if held and not overwrite:
         go_on = f", go on with its run (--resume {out})" if resumable(out) else ""
         return [f"--out {out} is not empty ({', '.join(held[:4])}{', ...' if len(held) > 4 else ''}): choose a new "
-                f"folder{go_on}, or replace the run in it (--overwrite)"]
+                f"folder{go_on}, or replace the {what} in it (--overwrite)"]
     return []
 
 

@@ -13,34 +13,43 @@ from tqdm import tqdm
 
 from vsr_evolution.core.records import GENERATIONS, RESULT, RUN_LOG, write_generations, write_result
 from vsr_evolution.core.run import RunConfig, RunResult, evolve
-from vsr_learner.job import run_job
+from vsr_learner.job import LearningJob, LearningResult, run_job
+
+PROGRESS_PERIOD = 0.2   # s between updates of the bar from a pool's episodes
+_episodes_done = None   # in a pool's process: the queue its episodes are counted into
 
 
 def evolve_locally(config: RunConfig, out: Path, jobs: int = 1) -> RunResult:
-    """Evolve a run in `jobs` local processes into `out`, with a progress bar and a line
-    a generation."""
+    """Evolve a run in `jobs` local processes into `out`, with a progress bar of episodes
+    and a line a generation."""
     out.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
-    total_jobs = config.pop * config.gens
-    bar = tqdm(total=total_jobs, unit="robot", desc="learning", file=sys.stderr)
+    total_episodes = config.pop * config.gens * config.evals
+    bar = tqdm(total=total_episodes, unit="episode", desc="learning", file=sys.stderr)
     log = open(out / RUN_LOG, "w")
     log.write(f"host {platform.node()}\nstarted {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
               f"command {' '.join(sys.argv)}\njobs {jobs}\n"
               f"evogym {importlib.metadata.version('evogym')}\n")
-    pool = multiprocessing.get_context("spawn").Pool(jobs) if jobs > 1 else None
+    context = multiprocessing.get_context("spawn")
+    episodes_done = context.SimpleQueue()
+    pool = context.Pool(jobs, _count_episodes_into, (episodes_done,)) if jobs > 1 else None
 
     def evaluate(batch):
-        mapped = pool.imap_unordered(run_job, batch) if pool else map(run_job, batch)
-        results = []
-        for result in mapped:
-            results.append(result)
-            bar.update()
+        if not pool:
+            return [run_job(job, bar.update) for job in batch]
+        mapped, results = pool.imap_unordered(_run_job_counted, batch), []
+        while len(results) < len(batch):
+            try:
+                results.append(mapped.next(timeout=PROGRESS_PERIOD))
+            except multiprocessing.TimeoutError:
+                pass
+            while not episodes_done.empty():
+                bar.update(episodes_done.get())
         return results
 
     def report(stats):
         elapsed = time.monotonic() - started
-        done = (stats.generation + 1) * config.pop
-        eta = elapsed / done * (total_jobs - done)
+        eta = elapsed / stats.episodes * (total_episodes - stats.episodes)
         line = (f"generation {stats.generation + 1}/{config.gens}: best q {stats.best_q:.3f}, "
                 f"median q {stats.median_q:.3f}, diversity {stats.diversity:.2f}, "
                 f"episodes {stats.episodes}, elapsed {timedelta(seconds=round(elapsed))}, "
@@ -61,3 +70,13 @@ def evolve_locally(config: RunConfig, out: Path, jobs: int = 1) -> RunResult:
     log.write(f"finished in {time.monotonic() - started:.1f} s\n")
     log.close()
     return run
+
+
+def _count_episodes_into(queue) -> None:
+    global _episodes_done
+    _episodes_done = queue
+
+
+def _run_job_counted(job: LearningJob) -> LearningResult:
+    """run_job in a pool's process, each episode counted into the parent's queue."""
+    return run_job(job, lambda: _episodes_done.put(1))
