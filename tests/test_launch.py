@@ -120,6 +120,7 @@ def test_vsr_launch_overwrite_replaces_the_run(tmp_path):
     assert json.loads((out / "result.json").read_text())["seed"] == 3
     assert "results in" in again.stdout and (out / "finished.json").exists()
     assert "starting the recorder, the archive, the manager, 1 learner and 1 worker" in again.stdout
+    assert "\n\n" not in again.stdout                      # outside a terminal, no empty lines
     assert "--overwrite: removed bag, nodes.log, result.json, generations.csv, finished.json, run.log" in again.stdout
 
 

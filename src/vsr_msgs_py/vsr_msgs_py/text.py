@@ -3,6 +3,7 @@ import math
 from datetime import timedelta
 
 NONE = "-"                   # a figure that does not exist yet (NaN on the wire) or cannot be one
+LINE_PERIOD = 30.0           # seconds between unchanged progress lines when the output is not a terminal
 
 
 def seconds(value: float) -> str:

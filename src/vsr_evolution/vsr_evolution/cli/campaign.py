@@ -32,9 +32,8 @@ from vsr_evolution.core.options import input_error
 from vsr_evolution.deploy.campaign import run_campaign, settled_campaign
 from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings, start_errors
 from vsr_msgs.msg import CampaignStatus, RunStatus
-from vsr_msgs_py.text import seconds
+from vsr_msgs_py.text import LINE_PERIOD, seconds
 
-LINE_PERIOD = 30.0           # seconds between progress lines when the output is not a terminal
 FALLBACK_SIZE = (100, 24)     # columns and rows of a terminal that reports none
 
 

@@ -26,9 +26,7 @@ from vsr_evolution.deploy.folder import BAG, RunFolder
 from vsr_evolution.deploy.launch import launch_run, resumed_run
 from vsr_evolution.deploy.pool import add_pool_arguments, pool_settings, start_errors
 from vsr_msgs.msg import RunStatus
-from vsr_msgs_py.text import figure, seconds
-
-LINE_PERIOD = 30.0           # seconds between unchanged progress lines when the output is not a terminal
+from vsr_msgs_py.text import LINE_PERIOD, figure, seconds
 
 
 def progress(status: RunStatus) -> str:
@@ -48,14 +46,21 @@ def main(argv=None) -> int:
     options = parser.parse_args(argv)
     live = sys.stdout.isatty()          # one line rewritten in a terminal; elsewhere a line per job done
 
-    def say(said: str) -> None:
-        print("\n" + said, flush=True)
+    printed = {"jobs": -1, "at": 0.0, "open": False}   # open: a live status line wants its newline
 
-    printed = {"jobs": -1, "at": 0.0}
+    def end_line() -> None:
+        if printed["open"]:
+            print(flush=True)
+            printed["open"] = False
+
+    def say(said: str) -> None:
+        end_line()
+        print(said, flush=True)
 
     def report(status: RunStatus) -> None:
         if live:
             print("\r" + progress(status) + "\033[K", end="", flush=True)
+            printed["open"] = True
         elif status.jobs_done != printed["jobs"] or time.monotonic() - printed["at"] >= LINE_PERIOD:
             printed.update(jobs=status.jobs_done, at=time.monotonic())
             print(progress(status), flush=True)
@@ -82,7 +87,7 @@ def main(argv=None) -> int:
                           options.overwrite)
     except ValueError as error:
         parser.error(str(error))
-    print()
+    end_line()
     if code == 130:
         print(f"the run was interrupted; node output in {out}/nodes.log", file=sys.stderr)
     elif code:
