@@ -234,7 +234,7 @@ def test_no_node_outlives_a_killed_launcher(tmp_path, ros_domain):
         if line.startswith("generation "):
             break
         assert time.monotonic() < deadline, "no progress line"
-    assert len(processes_on_domain(ros_domain)) == 7          # launcher, recorder, archive, manager, 1 + 2
+    assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, assigner, manager, 1 + 2
     launcher.send_signal(signal.SIGKILL)                      # its nodes run in sessions of their own
     launcher.wait()
     while processes_on_domain(ros_domain) and time.monotonic() < deadline:
@@ -251,8 +251,11 @@ def test_a_learner_that_lies_is_caught_and_its_jobs_learned_again(reference, tmp
     executor.add_node(node)
     rng = np.random.default_rng(3)
 
+    lied = []
+
     def lie(goal_handle):
         job = goal_handle.request.job
+        lied.append(job.robot)
         goal_handle.succeed()
         return Learn.Result(result=signed(LearningResult(
             run=job.run, generation=job.generation, robot=job.robot,
@@ -262,10 +265,14 @@ def test_a_learner_that_lies_is_caught_and_its_jobs_learned_again(reference, tmp
     ActionServer(node, Learn, "/liar/learn", execute_callback=lie, **topics.ACTION_QOS)
     send_heartbeats(node, Trust(node, key()), topics.LEARNERS, "/liar/learn", lambda: 0)
     nodes = [start([executable("vsr-archive")]), start([executable("vsr-worker"), "--name", "honest_worker"]),
-             start([executable("vsr-learner"), "--name", "honest_learner", "--slots", "4"])]
+             start([executable("vsr-assigner")])]
     manager = start(manager_arguments(CONFIG, tmp_path, "liar-test", verify=1.0))
     try:
         deadline = time.monotonic() + 600
+        while not lied:                             # the liar is heard before the honest learner takes every job
+            executor.spin_once(timeout_sec=0.05)
+            assert time.monotonic() < deadline and manager.poll() is None, output(manager)
+        nodes.append(start([executable("vsr-learner"), "--name", "honest_learner", "--slots", "4"]))
         while manager.poll() is None:
             executor.spin_once(timeout_sec=0.05)
             assert time.monotonic() < deadline, output(manager)

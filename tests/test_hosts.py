@@ -74,5 +74,5 @@ def test_a_host_cut_off_for_20_s_costs_nothing(reference, tmp_path):
                 stop(process)
     assert [(out / f).read_bytes() for f in FILES] == reference
     said = output(remote[1])
-    left = said.index("worker /worker_b/evaluate_episode fell silent")
+    left = said.index("worker /worker_b/evaluate_episode left")
     assert "worker /worker_b/evaluate_episode joined" in said[left:], said

@@ -119,7 +119,7 @@ def test_vsr_launch_overwrite_replaces_the_run(tmp_path):
     assert again.returncode == 0, again.stderr + (out / "nodes.log").read_text()
     assert json.loads((out / "result.json").read_text())["seed"] == 3
     assert "results in" in again.stdout and (out / "finished.json").exists()
-    assert "starting the recorder, the archive, the manager, 1 learner and 1 worker" in again.stdout
+    assert "starting the recorder, the archive, the assigner, the manager, 1 learner and 1 worker" in again.stdout
     assert "\n\n" not in again.stdout                      # outside a terminal, no empty lines
     assert "--overwrite: removed bag, nodes.log, result.json, generations.csv, finished.json, run.log" in again.stdout
 
@@ -205,7 +205,7 @@ def test_ctrl_c_stops_every_node(tmp_path, ros_domain):
         if line.startswith("generation "):
             break
         assert time.monotonic() < deadline, "no progress line"
-    assert len(processes_on_domain(ros_domain)) == 8          # launcher, recorder, archive, manager, 2 + 2
+    assert len(processes_on_domain(ros_domain)) == 9          # launcher, recorder, archive, assigner, manager, 2 + 2
     launcher.send_signal(signal.SIGINT)
     code, said = launcher.wait(timeout=60), output(launcher)
     if code != 130:                       # printed, so the report shows it whole (an assertion's text is cut)

@@ -47,7 +47,8 @@ def learn(executor, client, msg, learner):
 
 def test_learner_node(ros_context, executor):
     processes = [start([executable("vsr-worker"), "--name", "learner_test_worker"]),
-                 start([executable("vsr-learner"), "--name", "learner_test", "--patience", "3"])]
+                 start([executable("vsr-learner"), "--name", "learner_test", "--patience", "3"]),
+                 start([executable("vsr-assigner")])]
     try:
         node = rclpy.create_node("learn_client", context=ros_context)
         executor.add_node(node)
@@ -116,7 +117,8 @@ def test_learner_node(ros_context, executor):
 def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor):
     """Asks of the BO of 15 s each (a test-only delay) leave the heartbeats alone; SIGSTOP silences them."""
     processes = [start([executable("vsr-worker"), "--name", "busy_test_worker"]),
-                 start([executable("vsr-learner"), "--name", "busy_learner"], env={"VSR_TEST_STEP_DELAY": "15"})]
+                 start([executable("vsr-learner"), "--name", "busy_learner"], env={"VSR_TEST_STEP_DELAY": "15"}),
+                 start([executable("vsr-assigner")])]
     try:
         node = rclpy.create_node("busy_watch", context=ros_context)
         executor.add_node(node)
@@ -161,7 +163,7 @@ def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor
     spinner.add_node(stuck)
     threading.Thread(target=spinner.spin, daemon=True).start()
     processes = [start([executable("vsr-learner"), "--name", "timeout_learner"],
-                       env={"VSR_TEST_EPISODE_TIMEOUT": "2"})]
+                       env={"VSR_TEST_EPISODE_TIMEOUT": "2"}), start([executable("vsr-assigner")])]
     try:
         node = rclpy.create_node("timeout_client", context=ros_context)
         executor.add_node(node)

@@ -43,7 +43,7 @@ def test_killed_worker_and_learner_lose_nothing(evolved, tmp_path, ros_context, 
     executor.add_node(node)
     done = []
     node.create_subscription(RunStatus, topics.STATUS, lambda s: done.append(s.jobs_done), topics.STATUS_QOS)
-    nodes = [start([executable("vsr-archive")])]
+    nodes = [start([executable("vsr-archive")]), start([executable("vsr-assigner")])]
     workers = [start([executable("vsr-worker"), "--name", f"kill_worker_{i}"]) for i in range(2)]
     learners = [start([executable("vsr-learner"), "--name", f"kill_learner_{i}", "--slots", "2"]) for i in range(2)]
     manager = start(manager_arguments(config, tmp_path, "kill-test"))
@@ -56,6 +56,7 @@ def test_killed_worker_and_learner_lose_nothing(evolved, tmp_path, ros_context, 
         learners[0].send_signal(signal.SIGKILL)
         workers[1].send_signal(signal.SIGKILL)        # and started again at once, under its name
         workers.append(start([executable("vsr-worker"), "--name", "kill_worker_1"]))
+        learners.append(start([executable("vsr-learner"), "--name", "kill_learner_2", "--slots", "2"]))  # joins
         assert manager.wait(timeout=600) == 0, output(manager)
     finally:
         for process in nodes + workers + learners + [manager]:
@@ -64,8 +65,9 @@ def test_killed_worker_and_learner_lose_nothing(evolved, tmp_path, ros_context, 
     assert [(tmp_path / f).read_bytes() for f in FILES] == reference
     log = output(manager)
     assert "kill_learner_0/learn fell silent" in log, log
-    log = output(learners[1])
-    assert "kill_worker_1/evaluate_episode started again; its episode goes to another" in log, log
+    log = output(nodes[1])
+    assert "worker /kill_worker_1/evaluate_episode started again" in log, log
+    assert "/kill_learner_2 has" in log and "worker /kill_worker_0/evaluate_episode fell silent" in log, log
 
 
 @pytest.mark.slow

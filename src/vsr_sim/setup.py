@@ -7,6 +7,7 @@ package_name = "vsr_sim"
 executables = {
     "episode": "vsr_sim.episode_cli:main",
     "worker": "vsr_sim.worker_node:main",
+    "assigner": "vsr_sim.assigner_node:main",
 }
 
 setup(

@@ -1,5 +1,5 @@
 """vsr-learner: the learner node. It learns bodies by BO, several at once, and has
-their episodes evaluated by the simulation workers it hears from.
+their episodes evaluated by the simulation workers the assigner gives it.
 
 It serves the action ~/learn (vsr_msgs/action/Learn) with up to `slots` goals at a
 time (more are rejected, so the manager offers them elsewhere). Each goal asks the

@@ -24,12 +24,12 @@ from vsr_msgs_py.trust import Trust
 FAST = 5                     # heartbeats per period in a node's first period
 
 
-def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int]) -> None:
+def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int]) -> int:
     """Publish `server` and its load on `topic` every HEARTBEAT_PERIOD, and FAST times as
     often in the first period (a node that just started is heard while discovery settles,
     so work reaches it at once), from a thread of their own: a node is heard whatever its
     executor is doing (beats from timers on the executor that ran a learner's BO steps
-    came 10 s apart). The beats end with the node or its context."""
+    came 10 s apart). The beats end with the node or its context. Returns their boot."""
     publish = trust.publisher(Heartbeat, topic, topics.HEARTBEAT_QOS)
     boot, sequence = secrets.randbits(64), itertools.count(1)
     ended = threading.Event()
@@ -46,6 +46,7 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
                 early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
                 ended.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
     threading.Thread(target=beat, name="heartbeats", daemon=False).start()     # see Servers
+    return boot
 
 
 class Servers:
@@ -63,6 +64,7 @@ class Servers:
     def __init__(self, node: Node, trust: Trust, topic: str, group=None, on_new: Callable[[], None] = lambda: None):
         self.last_heard: dict[str, float] = {}
         self.counts: dict[str, tuple[int, int]] = {}      # server -> (boot, sequence) of its newest heartbeat
+        self.loads: dict[str, int] = {}                   # server -> the load of its newest heartbeat
         self.boots: dict[str, set[int]] = {}              # server -> every boot heard of it
         self.rebooted: set[str] = set()                   # servers heard to start again, not yet told
         self.lock = threading.Lock()
@@ -101,6 +103,7 @@ class Servers:
                     or msg.boot != boot and msg.boot in self.boots.get(server, ())):
                 raise ValueError(f"a heartbeat of {server} heard before (a replay)")
             self.counts[server] = (msg.boot, msg.sequence)
+            self.loads[server] = msg.load
             self.boots.setdefault(server, set()).add(msg.boot)
             new = now - self.last_heard.get(server, -math.inf) >= topics.HEARTBEAT_TIMEOUT
             if boot is not None and msg.boot != boot:
@@ -114,6 +117,16 @@ class Servers:
         now = time.monotonic()
         with self.lock:
             return {name for name, heard in self.last_heard.items() if now - heard < topics.HEARTBEAT_TIMEOUT}
+
+    def boot(self, server: str) -> int:
+        """The boot of the server's newest heartbeat."""
+        with self.lock:
+            return self.counts[server][0]
+
+    def load(self, server: str) -> int:
+        """The load of the server's newest heartbeat."""
+        with self.lock:
+            return self.loads[server]
 
     def restarted(self) -> set[str]:
         """The servers that started again since the last call, without falling silent."""

@@ -20,6 +20,8 @@ GET_TEACHERS = "/vsr/archive/get_teachers"
 ARCHIVE_STATUS = "/vsr/archive/status"
 LEARNERS = "/vsr/heartbeats/learners"   # vsr_msgs/Heartbeat of every learner
 WORKERS = "/vsr/heartbeats/workers"     # vsr_msgs/Heartbeat of every simulation worker
+CONSUMERS = "/vsr/heartbeats/consumers"  # vsr_msgs/Heartbeat of every node that sends episodes: its demand
+ASSIGNERS = "/vsr/heartbeats/assigners"  # vsr_msgs/Heartbeat of every assigner (the oldest assigns)
 HEARTBEAT_PERIOD = 1.0                  # seconds between heartbeats
 HEARTBEAT_TIMEOUT = 10.0                # silence after which a learner or worker is taken for gone
 
@@ -53,6 +55,15 @@ HEARTBEAT_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliabil
 # manager that offers 40 jobs at once, or 20 learners asking one worker, would lose some.
 SERVICE_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+ASSIGNMENT_QOS = latched(1)
+
+
+def assignment_topic(consumer: str) -> str:
+    """Where the assigner tells a consumer (a node's fully qualified name) its workers
+    (vsr_msgs/WorkerAssignment): the node's ~/workers."""
+    return consumer + "/workers"
+
+
 # The topics a run's bag holds, with their types and QoS: nothing else is recorded.
 RECORDED = {RUN: ("vsr_msgs/msg/Run", RUN_QOS), RUN_EXTRAS: ("vsr_msgs/msg/RunExtras", RUN_QOS),
             RUN_RULES: ("vsr_msgs/msg/RunRules", RUN_QOS),

@@ -1,9 +1,11 @@
 """The client of the simulation workers (worker_node): episodes are sent to the workers
-heard on /vsr/heartbeats/workers, one at a time to each, so faster workers get more; an
-episode held by a worker that falls silent (or starts again), or that it has not answered
-in EPISODE_TIMEOUT (a reply can be lost), is sent again; the first answer counts.
-Requests go signed with the deployment key; an answer not signed counts as none (the
-episode is sent again).
+the assigner (assigner_node) gives this node on its ~/workers, one at a time to each, so
+faster workers get more. The node says its demand (episodes held or waiting) on
+/vsr/heartbeats/consumers, and hears no worker itself: its clients are those of its own
+workers. An episode held by a worker taken from it (fallen silent, or given to another)
+or that started again, or that it has not answered in EPISODE_TIMEOUT (a reply can be
+lost), is sent again; the first answer counts. Requests go signed with the deployment
+key; an answer not signed counts as none (the episode is sent again).
 """
 import os
 import time
@@ -14,12 +16,14 @@ from typing import NamedTuple
 from rclpy.node import Node
 from rclpy.task import Future
 
+from vsr_msgs.msg import WorkerAssignment
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.heartbeats import Servers
+from vsr_msgs_py.heartbeats import send_heartbeats
+from vsr_msgs_py.names import server_name
 from vsr_msgs_py.trust import Trust
 
-REFRESH_PERIOD = 0.25        # seconds between looks for workers that joined, left or became ready
+REFRESH_PERIOD = 0.25        # seconds between looks for workers that became ready
 # Seconds a worker may hold an episode unanswered (one takes 0.1-1 s here); the test sets it short.
 EPISODE_TIMEOUT = float(os.environ.get("VSR_TEST_EPISODE_TIMEOUT", "60"))
 
@@ -32,18 +36,24 @@ class Sent(NamedTuple):
 
 
 class Workers:
-    """The simulation workers heard on /vsr/heartbeats/workers, each with at most one
-    episode from us."""
+    """The simulation workers the assigner gives this node, each with at most one episode
+    from us."""
 
     def __init__(self, node: Node, trust: Trust, group):
         self.node, self.trust, self.group = node, trust, group
-        self.heard = Servers(node, trust, topics.WORKERS, group, on_new=self.refresh)
+        self.assigned: dict[str, int] = {}       # service name -> boot, as the assigner said last
+        self.told = (None, 0)                    # (assigner_boot, version) of its last word
+        self.started_again: set[str] = set()     # workers given with a new boot, not yet dropped
         self.clients: dict = {}            # service name -> client
         self.ready: list = []              # the names of those whose service was matched once
         self.holding: dict = {}            # service name -> the Sent episode it holds, or None
         self.queue: deque = deque()
         self.turn = zlib.crc32(node.get_name().encode())
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
+        name = node.get_fully_qualified_name()
+        trust.subscription(WorkerAssignment, topics.assignment_topic(name), self.on_assignment,
+                           topics.ASSIGNMENT_QOS, callback_group=group)
+        send_heartbeats(node, trust, topics.CONSUMERS, name, self.demand)
 
     def evaluate(self, request) -> Future:
         """A future of the episode's (q, unstable)."""
@@ -52,16 +62,31 @@ class Workers:
         self.dispatch()
         return future
 
+    def demand(self) -> int:
+        """The episodes held or waiting (read by the heartbeat thread)."""
+        return len(self.queue) + sum(held is not None for held in list(self.holding.values()))
+
+    def on_assignment(self, msg: WorkerAssignment) -> None:
+        """The assigner's word: the newest of an assigner replaces what it said before."""
+        if msg.assigner_boot == self.told[0] and msg.version <= self.told[1]:
+            raise ValueError(f"an assignment of version {msg.version}, older than the one taken")
+        if len(msg.workers) != len(msg.boots):
+            raise ValueError(f"{len(msg.workers)} workers with {len(msg.boots)} boots")
+        assigned = {server_name(name): boot for name, boot in zip(msg.workers, msg.boots)}
+        self.started_again |= {name for name, boot in assigned.items() if self.assigned.get(name, boot) != boot}
+        self.told, self.assigned = (msg.assigner_boot, msg.version), assigned
+        self.refresh()
+
     def refresh(self) -> None:
-        names, restarted = self.heard.alive(), self.heard.restarted()
-        for name in set(self.clients) - (names - restarted):    # gone: its episode goes to another
+        names, restarted, self.started_again = set(self.assigned), self.started_again, set()
+        for name in set(self.clients) - (names - restarted):    # not ours, or new: its episode goes to another
             held = self.holding.pop(name)
             if held is not None and not held.item[1].done():
                 self.queue.appendleft(held.item)
             self.node.destroy_client(self.clients.pop(name))
             self.ready = [n for n in self.ready if n != name]
-            self.node.get_logger().warning(f"worker {name} {'started again' if name in names else 'fell silent'}; "
-                                           f"its episode goes to another")
+            goes = "; its episode goes to another" if held is not None else ""
+            self.node.get_logger().info(f"worker {name} {'started again' if name in names else 'left'}{goes}")
         now = time.monotonic()
         for name, held in self.holding.items():
             if held is not None and now - held.when >= EPISODE_TIMEOUT:
@@ -82,8 +107,7 @@ class Workers:
 
     def dispatch(self) -> None:
         """Round robin over the free workers from the one after the last served, starting
-        where the node's name says: learners that heard the workers in the same order
-        would otherwise all crowd the first ones (bench/scale.py)."""
+        where the node's name says (a worker lent to two consumers is not the first of both)."""
         names = self.ready
         start = self.turn
         for k in range(len(names)):

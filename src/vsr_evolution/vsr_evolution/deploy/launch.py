@@ -48,8 +48,8 @@ def launch_run(config: RunConfig, out: Path, settings: PoolSettings, resumed: Ru
     def heard(status: CampaignStatus, run: RunStatus | None) -> None:
         if run is not None:
             report(run)
-    nodes = ["the recorder"] * record + ["the archive", "the manager", plural(settings.learners, "learner"),
-                                         plural(settings.workers, "worker")]
+    nodes = ["the recorder"] * record + ["the archive", "the assigner", "the manager",
+                                         plural(settings.learners, "learner"), plural(settings.workers, "worker")]
     say(f"starting {', '.join(nodes[:-1])} and {nodes[-1]}, each a process; their output goes to "
         f"{folder.nodes_log}")
     runner = Runner(settings, key_file, key, out, run_id[:8], in_flight=1, bodies_in_flight=config.pop,

@@ -1,6 +1,6 @@
-"""The node pool: the sample archive, learners and simulation workers that serve every
-run of a vsr-launch or a vsr-campaign, each in its own process and session, signing with
-the deployment key and ending when the process that started them does. A node that ends
+"""The node pool: the sample archive, the assigner, learners and simulation workers that
+serve every run of a vsr-launch or a vsr-campaign, each in its own process and session,
+signing with the deployment key and ending when the process that started them does. A node that ends
 is started again under its name (the managers and learners hand what it held to others),
 RESTARTS times at most."""
 import argparse
@@ -21,8 +21,8 @@ from vsr_msgs_py.spin import PARENT, domain_error
 STOP_GRACE = 10.0            # seconds a node has to exit on SIGTERM before SIGKILL
 DISCOVERY_PORT = 11811       # Fast DDS's default discovery-server port
 DISCOVERY_ENV = "ROS_DISCOVERY_SERVER"
-RESTARTS = 5                 # times a node (the archive, a learner, a worker, a recorder) is started again
-                             # before the run or the campaign is stopped
+RESTARTS = 5                 # times a node (the archive, the assigner, a learner, a worker, a recorder) is
+                             # started again before the run or the campaign is stopped
 
 
 class DiedTooOften(Exception):
@@ -145,10 +145,11 @@ class Children:
 
 
 def pool_commands(tag: str, workers: int, learners: int, slots: int) -> dict[str, list[str]]:
-    """The command lines of the archive, `workers` workers and `learners` learners, by
-    the name the pool's messages give them; node names hold `tag`, so pools on one ROS
-    domain never clash."""
-    commands = {"the archive": [executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{tag}"]}
+    """The command lines of the archive, the assigner, `workers` workers and `learners`
+    learners, by the name the pool's messages give them; node names hold `tag`, so pools
+    on one ROS domain never clash."""
+    commands = {"the archive": [executable("vsr-archive"), "--ros-args", "-r", f"__node:=archive_{tag}"],
+                "the assigner": [executable("vsr-assigner"), "--name", f"assigner_{tag}"]}
     commands |= {f"worker {i}": [executable("vsr-worker"), "--name", f"worker_{tag}_{i}"] for i in range(workers)}
     return commands | {f"learner {i}": [executable("vsr-learner"), "--name", f"learner_{tag}_{i}", "--slots",
                                         str(slots)] for i in range(learners)}

@@ -199,8 +199,6 @@ class Manager(Node):
     def destroy_node(self) -> None:
         self.gone = True                       # answers that come after are not ours to take
         self.heard.close()
-        if self.workers:
-            self.workers.heard.close()
         super().destroy_node()
 
     def evaluate(self, jobs):

@@ -1,0 +1,96 @@
+"""Which simulation workers serve which consumer of episodes (a learner, or a manager
+that verifies results), without ROS.
+
+Each consumer says its demand in its heartbeats: the episodes it holds or has waiting;
+its highest over the last DEMAND_WINDOW counts, so a job's pause between episodes does
+not move its worker. The workers are shared out in proportion to demand; when there are
+more workers than demand, each consumer gets its demand and the rest go evenly to those
+with demand (for the next burst), or to all if none has any. A consumer left with no
+worker of its own (a verifying manager, mostly idle) is lent one of the consumer with the
+most, so that its few episodes never wait for the next assignment. A worker stays with its
+consumer while that consumer is within its share, so clients change only when the load
+moves. Everything is ordered by name: the same inputs, the same answer.
+"""
+import time
+from collections import deque
+from typing import Callable
+
+DEMAND_WINDOW = 3.0          # seconds over which a consumer's highest demand counts
+
+
+def hamilton(weights: dict[str, int], total: int) -> dict[str, int]:
+    """`total` units split in proportion to `weights` (largest remainders, ties to the
+    first name); all zero weights split evenly."""
+    names = sorted(weights)
+    if not names or total <= 0:
+        return dict.fromkeys(names, 0)
+    if not any(weights.values()):
+        weights = dict.fromkeys(names, 1)
+    whole = sum(weights.values())
+    parts = {name: total * weights[name] // whole for name in names}
+    left = total - sum(parts.values())
+    for name in sorted(names, key=lambda n: (-(total * weights[n] % whole), n))[:left]:
+        parts[name] += 1
+    return parts
+
+
+def shares(demand: dict[str, int], workers: int) -> dict[str, int]:
+    """How many of `workers` each consumer gets for its `demand`."""
+    wanted = sum(demand.values())
+    if wanted == 0 or wanted >= workers:
+        return hamilton(demand, workers)
+    spare = hamilton({name: 1 for name, d in demand.items() if d > 0}, workers - wanted)
+    return {name: d + spare.get(name, 0) for name, d in demand.items()}
+
+
+def assign(workers: list[str], demand: dict[str, int], current: dict[str, str]) -> dict[str, str]:
+    """Worker -> consumer for the live `workers` and consumers (`demand`), moving as few
+    of the `current` pairs as the shares allow."""
+    target = shares(demand, len(workers))
+    count = dict.fromkeys(target, 0)
+    assigned, free = {}, []
+    for worker in sorted(workers):
+        consumer = current.get(worker)
+        if consumer in target and count[consumer] < target[consumer]:
+            assigned[worker] = consumer
+            count[consumer] += 1
+        else:
+            free.append(worker)
+    for consumer in sorted(target):
+        while count[consumer] < target[consumer]:
+            assigned[free.pop(0)] = consumer
+            count[consumer] += 1
+    return assigned
+
+
+def workers_of(assigned: dict[str, str], consumers: set[str]) -> dict[str, list[str]]:
+    """Each consumer's workers: its own, or if it has none, the last of the consumer with
+    the most (lent: that worker then serves both)."""
+    own = {consumer: sorted(w for w, c in assigned.items() if c == consumer) for consumer in consumers}
+    richest = max(sorted(own), key=lambda consumer: len(own[consumer]), default=None)
+    return {consumer: mine or own[richest][-1:] for consumer, mine in own.items()}
+
+
+class Demand:
+    """The consumers' demands as their heartbeats say, each its highest over the last
+    DEMAND_WINDOW; time comes from `clock`, so tests need not sleep."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.heard: dict[str, deque] = {}          # consumer -> (when, demand), oldest first
+
+    def hear(self, consumer: str, demand: int) -> None:
+        self.heard.setdefault(consumer, deque()).append((self.clock(), demand))
+
+    def of(self, consumers: set[str]) -> dict[str, int]:
+        """The demand of each of `consumers` (0 for one not heard yet); the others are forgotten."""
+        now = self.clock()
+        for name in set(self.heard) - consumers:
+            del self.heard[name]
+        demand = {}
+        for name in consumers:
+            beats = self.heard.get(name, deque())
+            while len(beats) > 1 and beats[0][0] < now - DEMAND_WINDOW:
+                beats.popleft()
+            demand[name] = max((d for _, d in beats), default=0)
+        return demand
