@@ -22,6 +22,8 @@ from vsr_msgs_py import topics
 from vsr_msgs_py.signing import ENV, new_key
 
 PER_PROCESS = 8              # stand-in workers per process (one DDS participant serves them all)
+TICK = os.sysconf("SC_CLK_TCK")
+IDLE_SECONDS = 10.0          # how long the idle nodes' CPU is measured, before the run
 
 
 def fake_workers(names: list[str]) -> None:
@@ -51,7 +53,8 @@ def fake_workers(names: list[str]) -> None:
     class Worker(worker_node.Worker):
         def on_evaluate(self, request, response):
             if not self.episodes:
-                print(f"first {self.get_name()} {time.time()}", flush=True)
+                # One write: lines of the processes sharing the log must not run into each other.
+                os.write(1, f"first {self.get_name()} {time.time()}\n".encode())
             return super().on_evaluate(request, response)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -65,18 +68,51 @@ def fake_workers(names: list[str]) -> None:
             pass
 
 
+def resident_mib(pid: int) -> float:
+    """The resident memory of a process (/proc), 0 once it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return next(int(line.split()[1]) for line in status if line.startswith("VmRSS:")) / 1024
+    except (OSError, StopIteration):
+        return 0.0
+
+
+def cpu_seconds(pid: int) -> float:
+    """The user and system CPU a process has used so far (/proc), 0 once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            fields = stat.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / TICK
+
+
 @dataclass
 class Measured:
     episodes: int
     run_seconds: float          # the manager's elapsed time at its last status
     round_trips_per_s: float    # between the first and the last finished job
     served: int                 # workers that had an episode
+    unserved: list              # the names of those that had none
     all_busy_after: float       # seconds from the manager's start until every worker had one
     false_departures: list      # the log lines of live learners or workers taken for gone
+    cpu_per_round_trip: float   # CPU seconds of every process (archive, workers, learners, manager) per episode
+    probed_per_round_trip: float  # the growth of `probe` per episode from the manager's start to the run's end
+                                  # (bench/wire.py: bytes on a link)
+    probed_idle_per_s: float    # its growth per second with no run (IDLE_SECONDS before it)
+    cpu_by_role: dict           # CPU seconds per episode of the archive, the workers, the learners, the manager
+    idle_learner: float         # cores a learner used, on average, with no run (IDLE_SECONDS before it)
+    idle_worker_process: float  # cores a process of PER_PROCESS stand-in workers used then
+    learner_mib: float          # a learner's resident memory then
 
 
 def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots: int,
-            limit: float = 600) -> Measured:
+            limit: float = 600, per_process: int = PER_PROCESS, on_workers_host=lambda args: args,
+            probe=lambda: 0, settle: float = 5.0) -> Measured:
+    """The run's figures; `on_workers_host` is the command that runs the stand-in
+    workers' args (bench/wire.py: on another simulated host), and `probe` is read with
+    the CPU at every status; the nodes have `settle` seconds to find each other before
+    their idle CPU is measured."""
     bin_dir = os.path.dirname(sys.executable)
     run = ["-p", "task:=steps", "-p", "strategy:=no-bo", "-p", f"pop:={pop}", "-p", f"gens:={gens}",
            "-p", f"evals:={evals}", "-p", "n0:=1", "-p", "seed:=1"]
@@ -86,21 +122,34 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
         def start(args):
             return subprocess.Popen(args, stdout=said, stderr=subprocess.STDOUT, text=True)
         nodes = [start([os.path.join(bin_dir, "vsr-archive")])]
+        if os.path.exists(os.path.join(bin_dir, "vsr-assigner")):     # a system before the assigner has none
+            nodes.append(start([os.path.join(bin_dir, "vsr-assigner")]))
         names = [f"fake_worker_{i}" for i in range(workers)]
-        nodes += [start([sys.executable, __file__, "--fake-workers", *names[i:i + PER_PROCESS]])
-                  for i in range(0, workers, PER_PROCESS)]
-        nodes += [start([os.path.join(bin_dir, "vsr-learner"), "--slots", str(slots), "--name", f"learner_{i}"])
-                  for i in range(learners)]
+        worker_processes = [start(on_workers_host([sys.executable, __file__, "--fake-workers",
+                                                   *names[i:i + per_process]]))
+                            for i in range(0, workers, per_process)]
+        learner_processes = [start([os.path.join(bin_dir, "vsr-learner"), "--slots", str(slots),
+                                    "--name", f"learner_{i}"]) for i in range(learners)]
+        nodes += worker_processes + learner_processes
         rclpy.init()
         watcher = rclpy.create_node("messaging_bench")
-        seen = []
+        seen, cpu, probed = [], [], []           # the status messages; each process's CPU and the probe as each came
         watcher.create_subscription(RunStatus, topics.STATUS, seen.append, topics.STATUS_QOS)
-        time.sleep(5.0)                         # the nodes are up and heard before the run starts
-        started = time.time()
+        time.sleep(settle)                      # the nodes are up and heard before the run starts
+        idle_from, probed_from = {p.pid: cpu_seconds(p.pid) for p in nodes}, probe()
+        time.sleep(IDLE_SECONDS)
+        idle = {pid: (cpu_seconds(pid) - used) / IDLE_SECONDS for pid, used in idle_from.items()}
+        probed_idle = (probe() - probed_from) / IDLE_SECONDS
+        learner_mib = sum(resident_mib(p.pid) for p in learner_processes) / learners
+        started, probed_at_start = time.time(), probe()
         manager = start([os.path.join(bin_dir, "vsr-manager"), "--ros-args", *run, "-p", f"out:={out}"])
         try:
             while manager.poll() is None and time.time() < started + limit:
                 rclpy.spin_once(watcher, timeout_sec=0.1)
+                if len(cpu) < len(seen):
+                    used, value = {p.pid: cpu_seconds(p.pid) for p in nodes + [manager]}, probe()
+                    probed += [value] * (len(seen) - len(cpu))
+                    cpu += [used] * (len(seen) - len(cpu))
         finally:
             for node in nodes + [manager]:
                 node.terminate()
@@ -109,16 +158,31 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
             rclpy.try_shutdown()
         said.seek(0)
         log = said.read()
-    done = [s for s in seen if s.jobs_done > 0]
+    done = [i for i, s in enumerate(seen) if s.jobs_done > 0]
     if manager.returncode != 0 or not done:
         raise SystemExit(f"the run failed, took over {limit} s or sent no status (exit {manager.returncode}, "
                          f"{len(seen)} status messages); the nodes said:\n{log[-5000:]}")
-    first, last = done[0], done[-1]
+    # Between the first and the last status with a finished job (the manager is still
+    # there at the last one: it ends after it).
+    first, last = seen[done[0]], seen[done[-1]]
+    episodes = last.episodes - first.episodes
+    shared = nodes[:len(nodes) - len(worker_processes) - len(learner_processes)]
+    roles = {"archive (and assigner)": shared, "workers": worker_processes, "learners": learner_processes,
+             "manager": [manager]}
+    cpu_by_role = {role: sum(cpu[done[-1]][p.pid] - cpu[done[0]][p.pid] for p in processes) / episodes
+                   for role, processes in roles.items()}
     firsts = [float(t) for t in re.findall(r"^first \S+ (\S+)$", log, re.M)]
+    unserved = sorted(set(names) - set(re.findall(r"^first (\S+) \S+$", log, re.M)))
     return Measured(episodes=last.episodes, run_seconds=last.elapsed,
-                    round_trips_per_s=(last.episodes - first.episodes) / (last.elapsed - first.elapsed),
-                    served=len(firsts), all_busy_after=max(firsts) - started if len(firsts) == workers else math.inf,
-                    false_departures=[line for line in log.splitlines() if "fell silent" in line])
+                    round_trips_per_s=episodes / (last.elapsed - first.elapsed),
+                    served=len(firsts), unserved=unserved,
+                    all_busy_after=max(firsts) - started if len(firsts) == workers else math.inf,
+                    false_departures=[line for line in log.splitlines() if "fell silent" in line],
+                    cpu_per_round_trip=sum(cpu_by_role.values()), cpu_by_role=cpu_by_role,
+                    probed_per_round_trip=(probed[done[-1]] - probed_at_start) / last.episodes,
+                    probed_idle_per_s=probed_idle,
+                    idle_learner=sum(idle[p.pid] for p in learner_processes) / learners, learner_mib=learner_mib,
+                    idle_worker_process=sum(idle[p.pid] for p in worker_processes) / len(worker_processes))
 
 
 def main() -> None:

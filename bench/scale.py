@@ -1,28 +1,44 @@
-"""The messaging at cluster size: 1 manager, 8 learners and 32 workers on this machine,
-with episodes that cost nothing (bench/messaging.py's workers), then the
-messaging bench's own size (1 learner, 2 workers) in the same run as the baseline.
-Prints how long until every worker had an episode, the false departures (live nodes
-taken for gone: must be 0), the baseline's rate, and last `scale_round_trips_per_s: X`.
+"""How the messaging's cost grows with the cluster: for (learners, workers) = (1, 2),
+(8, 32) and (8, 128), a No-BO run through the real archive, manager and learners and
+the real worker node with an episode that costs nothing (bench/messaging.py's stand-ins,
+16 per process), measuring the CPU per round trip over every process (/proc), and, for
+IDLE_SECONDS before the run, the CPU of an idle learner and of an idle worker process.
+Prints each size's figures, the workers served and the false departures (live nodes taken
+for gone: must be 0), then last `scale_cpu_growth: X`, the CPU per round trip at (8, 128)
+over that at (1, 2). Goals: X <= 1.5, and an idle learner below 0.01 of a core at 128
+workers.
 """
-from messaging import measure
+from messaging import IDLE_SECONDS, measure
 
-LEARNERS, WORKERS = 8, 32
-POP, GENS, EVALS = 64, 2, 40     # 8 learners x 4 slots: 32 jobs in flight, one episode each
+PER_PROCESS = 16                 # stand-in workers per process
+EVALS, GENS = 156, 2            # runs of 20 s or more (the job feedback's lag, 1 s, stays small), with jobs of
+                                # one length: a job's CPU per episode grows with its samples
+SIZES = [(1, 2), (8, 32), (8, 128)]
+SETTLE = 20.0                   # seconds for up to 146 nodes to find each other before the idle CPU is read
 
 
 def main() -> None:
-    scale = measure(learners=LEARNERS, workers=WORKERS, pop=POP, gens=GENS, evals=EVALS, slots=POP // LEARNERS // 2)
-    base = measure(learners=1, workers=2, pop=POP, gens=GENS, evals=EVALS, slots=POP)
-    print(f"{scale.episodes} episodes through {LEARNERS} learners and {WORKERS} stand-in workers in "
-          f"{scale.run_seconds:.1f} s of run")
-    print(f"{scale.served} of {WORKERS} workers had episodes; the last had its first {scale.all_busy_after:.1f} s "
-          f"after the manager started")
-    for line in scale.false_departures:
-        print(line)
-    print(f"false_departures: {len(scale.false_departures)}")
-    print(f"baseline (1 learner, 2 workers) round_trips_per_s: {base.round_trips_per_s:.0f}")
-    print(f"scale_over_baseline: {scale.round_trips_per_s / base.round_trips_per_s:.2f}")
-    print(f"scale_round_trips_per_s: {scale.round_trips_per_s:.0f}")
+    cpu = {}
+    for learners, workers in SIZES:
+        pop = max(workers, 64)                     # a job in flight for every worker, and runs long enough
+        slots = pop // learners
+        got = measure(learners=learners, workers=workers, pop=pop, gens=GENS, evals=EVALS,
+                      slots=slots, per_process=PER_PROCESS, settle=SETTLE)
+        cpu[learners, workers] = got.cpu_per_round_trip
+        print(f"({learners}, {workers}): {got.episodes} episodes in {got.run_seconds:.1f} s, "
+              f"{got.round_trips_per_s:.0f} round trips/s, {1000 * got.cpu_per_round_trip:.2f} ms of CPU per "
+              f"round trip; idle ({IDLE_SECONDS:g} s, no run): a learner {got.idle_learner:.4f} of a core "
+              f"({got.learner_mib:.0f} MiB), "
+              f"a process of {min(workers, PER_PROCESS)} workers {got.idle_worker_process:.4f}; "
+              f"{got.served} of {workers} workers served; false departures: {len(got.false_departures)}",
+              flush=True)
+        print("  ms of CPU per round trip: " + ", ".join(f"{role} {1000 * used:.2f}"
+                                                       for role, used in got.cpu_by_role.items()))
+        if got.unserved:
+            print("  never served: " + ", ".join(got.unserved))
+        for line in got.false_departures:
+            print("  " + line)
+    print(f"scale_cpu_growth: {cpu[8, 128] / cpu[1, 2]:.2f}")
 
 
 if __name__ == "__main__":
