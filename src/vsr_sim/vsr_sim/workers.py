@@ -63,8 +63,9 @@ class Workers:
         return future
 
     def demand(self) -> int:
-        """The episodes held or waiting (read by the heartbeat thread)."""
-        return len(self.queue) + sum(held is not None for held in list(self.holding.values()))
+        """The episodes held or waiting, read by the heartbeat thread (from a copy: the
+        executor may change the table meanwhile, and an error would end the beats)."""
+        return len(self.queue) + sum(held is not None for held in self.holding.copy().values())
 
     def on_assignment(self, msg: WorkerAssignment) -> None:
         """The assigner's word: the newest of an assigner replaces what it said before."""
