@@ -1,10 +1,11 @@
-"""Episode round trips per second through manager, learner and workers, with episodes
-that cost nothing (the real worker node with its episode replaced, for the benches
-only), so the figure is the messaging's own limit. Runs the real archive, manager and
-learner, a No-BO run, and 2 such workers; the rate is taken from the manager's status
-messages between the first and the last finished job. Every message is signed, as in the system (a key is
-made for the bench). Prints `round_trips_per_s: X` last. bench/scale.py runs the same
-at cluster size.
+"""Episode round trips per second through manager, assigner, learner and workers, with
+episodes that cost nothing (the real worker node with its episode replaced, for the
+benches only), so the figure is the messaging's own limit. Runs the real archive,
+assigner, manager and learner, a No-BO run, and 2 such workers; the rate is taken from
+the manager's status messages between the first and the last finished job. Every message
+is signed, as in the system (a key is made for the bench). Prints `round_trips_per_s: X`
+last. Its `measure` also serves bench/scale.py (cluster sizes) and bench/wire.py (two
+simulated hosts).
 """
 import math
 import os
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 
 import rclpy
 
-from vsr_msgs.msg import RunStatus
+from vsr_msgs.msg import Heartbeat, RunStatus, WorkerAssignment
 from vsr_msgs_py import topics
 from vsr_msgs_py.signing import ENV, new_key
 
@@ -87,6 +88,40 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / TICK
 
 
+class Balance:
+    """How much of the workers' time the assignment leaves idle while episodes wait: every
+    second, the worker slots of consumers that have more workers than demand, up to the
+    episodes of those that have fewer (demand from the consumers' heartbeats, workers from
+    the assignments they are sent; a worker lent to a second consumer counts for its
+    owner, the one with more workers), over all the workers' time."""
+
+    def __init__(self, node):
+        self.node, self.demand, self.workers = node, {}, {}
+        self.idle_while_waiting = self.worker_seconds = 0.0
+        node.create_subscription(Heartbeat, topics.CONSUMERS, self.heard, topics.HEARTBEAT_QOS)
+
+    def heard(self, beat) -> None:
+        if beat.server not in self.demand:
+            self.node.create_subscription(WorkerAssignment, topics.assignment_topic(beat.server),
+                                          lambda told, c=beat.server: self.workers.__setitem__(c, list(told.workers)),
+                                          topics.ASSIGNMENT_QOS)
+        self.demand[beat.server] = beat.load
+
+    def sample(self, seconds: float) -> None:
+        owner = {}
+        for consumer, workers in sorted(self.workers.items(), key=lambda item: len(item[1])):
+            owner |= dict.fromkeys(workers, consumer)          # the consumer with the most, last
+        own = {c: sum(1 for o in owner.values() if o == c) for c in self.workers}
+        waiting = sum(max(0, d - own.get(c, 0)) for c, d in self.demand.items())
+        idle = sum(max(0, n - self.demand.get(c, 0)) for c, n in own.items())
+        self.idle_while_waiting += min(waiting, idle) * seconds
+        self.worker_seconds += len(owner) * seconds
+
+    def share(self) -> float:
+        """The idle share (NaN for a system without an assigner)."""
+        return self.idle_while_waiting / self.worker_seconds if self.worker_seconds else math.nan
+
+
 @dataclass
 class Measured:
     episodes: int
@@ -104,6 +139,8 @@ class Measured:
     idle_learner: float         # cores a learner used, on average, with no run (IDLE_SECONDS before it)
     idle_worker_process: float  # cores a process of PER_PROCESS stand-in workers used then
     learner_mib: float          # a learner's resident memory then
+    idle_assigner: float        # cores the assigner used then (NaN without one)
+    idle_while_waiting: float   # Balance.share() over the run
 
 
 def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots: int,
@@ -122,8 +159,10 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
         def start(args):
             return subprocess.Popen(args, stdout=said, stderr=subprocess.STDOUT, text=True)
         nodes = [start([os.path.join(bin_dir, "vsr-archive")])]
-        if os.path.exists(os.path.join(bin_dir, "vsr-assigner")):     # a system before the assigner has none
-            nodes.append(start([os.path.join(bin_dir, "vsr-assigner")]))
+        # The bench also runs on a checkout from before the assigner, for before-and-after figures.
+        assigners = [start([os.path.join(bin_dir, "vsr-assigner")])] \
+            if os.path.exists(os.path.join(bin_dir, "vsr-assigner")) else []
+        nodes += assigners
         names = [f"fake_worker_{i}" for i in range(workers)]
         worker_processes = [start(on_workers_host([sys.executable, __file__, "--fake-workers",
                                                    *names[i:i + per_process]]))
@@ -135,6 +174,7 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
         watcher = rclpy.create_node("messaging_bench")
         seen, cpu, probed = [], [], []           # the status messages; each process's CPU and the probe as each came
         watcher.create_subscription(RunStatus, topics.STATUS, seen.append, topics.STATUS_QOS)
+        balance = Balance(watcher)
         time.sleep(settle)                      # the nodes are up and heard before the run starts
         idle_from, probed_from = {p.pid: cpu_seconds(p.pid) for p in nodes}, probe()
         time.sleep(IDLE_SECONDS)
@@ -144,8 +184,12 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
         started, probed_at_start = time.time(), probe()
         manager = start([os.path.join(bin_dir, "vsr-manager"), "--ros-args", *run, "-p", f"out:={out}"])
         try:
+            sampled = time.time()
             while manager.poll() is None and time.time() < started + limit:
                 rclpy.spin_once(watcher, timeout_sec=0.1)
+                if time.time() - sampled >= 1.0:
+                    balance.sample(time.time() - sampled)
+                    sampled = time.time()
                 if len(cpu) < len(seen):
                     used, value = {p.pid: cpu_seconds(p.pid) for p in nodes + [manager]}, probe()
                     probed += [value] * (len(seen) - len(cpu))
@@ -166,9 +210,8 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
     # there at the last one: it ends after it).
     first, last = seen[done[0]], seen[done[-1]]
     episodes = last.episodes - first.episodes
-    shared = nodes[:len(nodes) - len(worker_processes) - len(learner_processes)]
-    roles = {"archive (and assigner)": shared, "workers": worker_processes, "learners": learner_processes,
-             "manager": [manager]}
+    roles = {"archive": nodes[:1], "assigner": assigners, "workers": worker_processes,
+             "learners": learner_processes, "manager": [manager]}
     cpu_by_role = {role: sum(cpu[done[-1]][p.pid] - cpu[done[0]][p.pid] for p in processes) / episodes
                    for role, processes in roles.items()}
     firsts = [float(t) for t in re.findall(r"^first \S+ (\S+)$", log, re.M)]
@@ -182,6 +225,8 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
                     probed_per_round_trip=(probed[done[-1]] - probed_at_start) / last.episodes,
                     probed_idle_per_s=probed_idle,
                     idle_learner=sum(idle[p.pid] for p in learner_processes) / learners, learner_mib=learner_mib,
+                    idle_while_waiting=balance.share(),
+                    idle_assigner=idle[assigners[0].pid] if assigners else math.nan,
                     idle_worker_process=sum(idle[p.pid] for p in worker_processes) / len(worker_processes))
 
 

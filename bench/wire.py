@@ -1,10 +1,11 @@
-"""Bytes on the wire per episode as learners are added: the archive, the manager and the
-learners on one simulated host, WORKERS stand-in workers (bench/messaging.py's, whose
-episodes cost nothing) on another (network namespaces on a bridge, as tests/netns.py
-makes them; needs root), counting the bytes through the workers' host's link from the
-manager's start to the run's end, per episode. Runs 1 learner, then LEARNERS, each twice, interleaved;
-prints each, then last `bytes_per_episode_growth: X`, the bytes per episode with LEARNERS
-learners over those with 1. Goal: X <= 1.2.
+"""Bytes on the wire per episode as learners are added: the archive, the assigner, the
+manager and the learners on one simulated host, WORKERS stand-in workers
+(bench/messaging.py's, whose episodes cost nothing) on another (network namespaces on a
+bridge, as tests/netns.py makes them; needs root), counting the bytes through the
+workers' host's link from the manager's start to the run's end, per episode. Runs 1
+learner, then LEARNERS, each twice, interleaved; prints each, then last
+`bytes_per_episode_growth: X`, the bytes per episode with LEARNERS learners over those
+with 1. Goal: X <= 1.2.
 """
 import os
 import subprocess

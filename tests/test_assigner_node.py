@@ -1,7 +1,7 @@
 """The assigner node in its own process, with real workers and a consumer in the test:
 a worker is given to the consumer; one started again under its name comes with its new
 boot; a killed one is taken away within HEARTBEAT_TIMEOUT, not before; one whose
-executor is blocked stays; of two assigners only one speaks."""
+executor is blocked stays; of two assigners the one running longer assigns."""
 import signal
 import time
 
@@ -13,6 +13,7 @@ from vsr_msgs.msg import Heartbeat, WorkerAssignment
 from vsr_msgs_py import topics
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.trust import Trust
+from vsr_sim.assigner_node import RETELL_PERIOD
 
 REAL = "/assigned_worker/evaluate_episode"
 BLOCKED = "/blocked_worker/evaluate_episode"
@@ -63,8 +64,8 @@ def test_the_assigner_follows_the_workers(ros_context, executor):
         taken = consumer.wait(lambda workers: REAL not in workers, topics.HEARTBEAT_TIMEOUT + 10)
         assert taken > topics.HEARTBEAT_TIMEOUT - 2                # not before its silence is long enough
         assert BLOCKED in consumer.workers()                     # its executor has not run since it began
-        # A second assigner on the domain: once they hear each other, only the one of the
-        # lower boot tells of a worker that joins.
+        # A second assigner on the domain: the first, running longer, goes on assigning; a
+        # word of the second before it heard the first is told over within RETELL_PERIOD.
         assigners = {}
         consumer.node.create_subscription(Heartbeat, topics.ASSIGNERS,
                                           lambda beat: assigners.__setitem__(beat.server, beat.boot),
@@ -74,14 +75,17 @@ def test_the_assigner_follows_the_workers(ros_context, executor):
         while len(assigners) < 2:
             executor.spin_once(timeout_sec=0.1)
             assert time.monotonic() < deadline, assigners
-        time.sleep(3 * topics.HEARTBEAT_PERIOD)                  # they have heard each other too
+        deadline = time.monotonic() + RETELL_PERIOD + 3 * topics.HEARTBEAT_PERIOD
+        while time.monotonic() < deadline:                       # they have heard each other too
+            executor.spin_once(timeout_sec=0.1)
         spoken = len(consumer.told)
         worker = start([executable("vsr-worker"), "--name", "assigned_worker"])
         consumer.wait(lambda workers: REAL in workers, 30)
         deadline = time.monotonic() + 3
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.1)
-        assert {msg.assigner_boot for msg in consumer.told[spoken:]} == {min(assigners.values())}
+        assert {msg.assigner_boot for msg in consumer.told[spoken:]} == {assigners["/first_assigner"]}
+        assert consumer.told[-1].assigner_boot == assigners["/first_assigner"] and REAL in consumer.workers()
     finally:
         for process in (assigner, worker, second):
             if process is not None and process.poll() is None:

@@ -1,5 +1,5 @@
 """Which workers serve which consumer (vsr_sim.assignment), without ROS."""
-from vsr_sim.assignment import DEMAND_WINDOW, Demand, assign, hamilton, shares, workers_of
+from vsr_sim.assignment import DEMAND_WINDOW, Demand, assign, hamilton, served_by, shares
 
 
 def workers(n):
@@ -25,9 +25,12 @@ def test_shares_follow_demand():
 
 def test_a_consumer_without_workers_is_lent_one():
     assigned = assign(workers(2), {"/learner": 6, "/manager": 0}, {})
-    got = workers_of(assigned, {"/learner", "/manager"})
+    got = served_by(assigned, {"/learner", "/manager"})
     assert got == {"/learner": workers(2), "/manager": workers(2)[-1:]}
-    assert workers_of({}, {"/a"}) == {"/a": []} and workers_of({}, set()) == {}
+    # Two such consumers are lent two workers, not the same one.
+    got = served_by(assign(workers(3), {"/learner": 6, "/m1": 0, "/m2": 0}, {}), {"/learner", "/m1", "/m2"})
+    assert got["/m1"] == workers(3)[-1:] and got["/m2"] == workers(3)[-2:-1]
+    assert served_by({}, {"/a"}) == {"/a": []} and served_by({}, set()) == {}
 
 
 def test_a_worker_stays_with_its_consumer_while_the_shares_allow():
@@ -67,3 +70,7 @@ def test_demand_is_the_highest_of_the_window():
     now[0] = 1.0 + DEMAND_WINDOW + 0.5
     assert demand.of({"a", "b"}) == {"a": 1, "b": 2}              # the newest beat counts, however old
     assert demand.of({"b"}) == {"b": 2} and "a" not in demand.heard   # a consumer gone is forgotten
+    for second in range(100):                                          # heard without being asked:
+        now[0] += 1.0                                                  # only the window is kept
+        demand.hear("b", second)
+    assert len(demand.heard["b"]) <= DEMAND_WINDOW + 1

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One evolution run on a SLURM allocation, without multicast (most clusters block it):
-# the batch host is the head (a Fast DDS discovery server, the manager, the archive and
-# the recorder: vsr-launch --learners 0 --workers 0), and srun places one worker per
+# the batch host is the head (a Fast DDS discovery server, the manager, the archive, the
+# assigner and the recorder: vsr-launch --learners 0 --workers 0), and srun places one worker per
 # allocated CPU and one learner per node. Every node needs only the project's venv,
 # set up by `make setup` in a checkout on a file system all nodes share (the run's
 # folder and its deployment key are written there too).

@@ -3,7 +3,7 @@
 <package format="3">
   <name>vsr_sim</name>
   <version>0.1.0</version>
-  <description>Evolution Gym side of the VSR system: the four tasks, the modular MLP brain, episodes, and the simulation-worker node.</description>
+  <description>Evolution Gym side of the VSR system: the four tasks, the modular MLP brain, episodes, the simulation-worker node and the assigner node.</description>
   <maintainer email="vsr@example.org">VSR evolution developers</maintainer>
   <license>MIT</license>
 

@@ -25,7 +25,7 @@ setup(
     maintainer="VSR evolution developers",
     maintainer_email="vsr@example.org",
     description=("Evolution Gym side of the VSR system: the four tasks, the modular MLP brain, episodes, and the "
-                 "simulation-worker node."),
+                 "simulation-worker node and the assigner node."),
     license="MIT",
     entry_points={
         "console_scripts": [f"vsr-{exe} = {entry}" for exe, entry in executables.items()],

@@ -196,7 +196,7 @@ class Learner(Node):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="vsr-learner", description="Learner: learns bodies' brains by BO (action ~/learn), with "
-                                        "episodes evaluated by the simulation workers it hears from.")
+                                        "episodes evaluated by the simulation workers the assigner gives it.")
     parser.add_argument("--slots", type=int, default=4, help="bodies learned at once (default 4)")
     parser.add_argument("--name", help="node name (default: learner_ and a random suffix)")
     parser.add_argument("--patience", type=float, default=300.0,

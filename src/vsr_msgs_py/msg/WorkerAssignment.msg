@@ -4,8 +4,8 @@
 # serves one consumer, so its clients, and the replies that cross the network, do not
 # grow with the cluster.
 
-# Counts the assigner's messages to this consumer; with assigner_boot (a random number
-# the assigner drew when it started) it orders them.
+# Counts the assigner's messages (to every consumer); with assigner_boot (a random number
+# the assigner drew when it started) it orders those a consumer gets.
 uint64 assigner_boot
 uint64 version
 # The workers' ~/evaluate_episode services, and the boot of each as its heartbeats say:

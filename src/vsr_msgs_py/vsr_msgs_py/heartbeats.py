@@ -1,4 +1,5 @@
-"""Who serves: heartbeats sent by learners and workers, and the table their users keep.
+"""Who serves: heartbeats sent by learners, workers, consumers of episodes and assigners,
+and the table their readers keep.
 
 Discovery through heartbeats rather than the ROS graph: the graph keeps the endpoints
 of a SIGKILLed process for a long time, a silent heartbeat shows it at once.
@@ -36,11 +37,15 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
     node.context.on_shutdown(ended.set)
 
     def beat() -> None:
-        started = time.monotonic()
+        started, last = time.monotonic(), 0
         with until_shutdown(node.context):
             while not ended.is_set():
                 try:
-                    publish(Heartbeat(server=server, load=load(), boot=boot, sequence=next(sequence)))
+                    last = load()
+                except Exception as error:          # beat on with the last load: a silent node loses its work
+                    node.get_logger().error(f"heartbeat load failed ({error!r}); sending {last}")
+                try:
+                    publish(Heartbeat(server=server, load=last, boot=boot, sequence=next(sequence)))
                 except InvalidHandle:               # the node is destroyed
                     return
                 early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
@@ -61,14 +66,14 @@ class Servers:
     wait cycle, timers first, and fell behind 32 workers' beats (bench/scale.py), so it
     took live ones for gone."""
 
-    def __init__(self, node: Node, trust: Trust, topic: str, group=None, on_new: Callable[[], None] = lambda: None):
+    def __init__(self, node: Node, trust: Trust, topic: str, on_new: Callable[[], None] = lambda: None):
         self.last_heard: dict[str, float] = {}
         self.counts: dict[str, tuple[int, int]] = {}      # server -> (boot, sequence) of its newest heartbeat
         self.loads: dict[str, int] = {}                   # server -> the load of its newest heartbeat
         self.boots: dict[str, set[int]] = {}              # server -> every boot heard of it
         self.rebooted: set[str] = set()                   # servers heard to start again, not yet told
         self.lock = threading.Lock()
-        self.new = node.create_guard_condition(on_new, callback_group=group)
+        self.new = node.create_guard_condition(on_new)
         listener = Node(f"{node.get_name()}_{topic.rsplit('/', 1)[-1]}", context=node.context,   # .._workers
                         use_global_arguments=False, enable_rosout=False, start_parameter_services=False,
                         parameter_overrides=[Parameter("start_type_description_service", value=False)])

@@ -21,9 +21,9 @@ ARCHIVE_STATUS = "/vsr/archive/status"
 LEARNERS = "/vsr/heartbeats/learners"   # vsr_msgs/Heartbeat of every learner
 WORKERS = "/vsr/heartbeats/workers"     # vsr_msgs/Heartbeat of every simulation worker
 CONSUMERS = "/vsr/heartbeats/consumers"  # vsr_msgs/Heartbeat of every node that sends episodes: its demand
-ASSIGNERS = "/vsr/heartbeats/assigners"  # vsr_msgs/Heartbeat of every assigner (the oldest assigns)
+ASSIGNERS = "/vsr/heartbeats/assigners"  # vsr_msgs/Heartbeat of every assigner (the longest running assigns)
 HEARTBEAT_PERIOD = 1.0                  # seconds between heartbeats
-HEARTBEAT_TIMEOUT = 10.0                # silence after which a learner or worker is taken for gone
+HEARTBEAT_TIMEOUT = 10.0                # silence after which a node that beats is taken for gone
 
 
 def latched(depth: int) -> QoSProfile:

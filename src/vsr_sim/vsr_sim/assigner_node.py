@@ -8,11 +8,14 @@ waiting), shares the workers out every ASSIGN_PERIOD and when a node joins
 vsr_msgs/WorkerAssignment on the consumer's ~/workers (latched, signed). A worker that
 falls silent for HEARTBEAT_TIMEOUT, or starts again (a new boot), is taken from its
 consumer or given with its new boot, so the consumer sends the episode it held again.
-Assigners beat too: of those alive the one of the lowest boot assigns, the others say
-nothing (vsr-launch and vsr-campaign start one; a second one is harmless, and takes over
-when the first falls silent).
+It says nothing for its first WARM_UP, while it hears who is there: a restarted assigner
+does not strip the consumers of the workers it has not heard yet. Assigners beat their
+time up: of those alive the longest running assigns (the lower boot if they started in
+the same second), the others say nothing; one that comes to assign tells every consumer
+again. vsr-launch and vsr-campaign start one.
 """
 import argparse
+import time
 
 from rclpy.node import Node
 
@@ -23,9 +26,12 @@ from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.text import plural
 from vsr_msgs_py.trust import Trust
-from vsr_sim.assignment import Demand, assign, workers_of
+from vsr_sim.assignment import Demand, assign, served_by
 
 ASSIGN_PERIOD = 0.5          # seconds between assignments
+RETELL_PERIOD = 5.0          # seconds after which every consumer is told again, changed or not: one that
+                             # took the word of an assigner that since stepped down hears the right one
+WARM_UP = 1.5 * topics.HEARTBEAT_PERIOD   # seconds of listening before the first word
 
 
 class Assigner(Node):
@@ -37,40 +43,53 @@ class Assigner(Node):
         self.told: dict[str, tuple] = {}                 # consumer -> the (workers, boots) it was sent
         self.version = 0
         self.tellers: dict = {}                          # consumer -> its ~/workers publisher
-        self.workers = Servers(self, self.trust, topics.WORKERS, on_new=self.share)
-        self.consumers = Servers(self, self.trust, topics.CONSUMERS, on_new=self.share)
-        self.assigners = Servers(self, self.trust, topics.ASSIGNERS)
+        self.started = self.retold = time.monotonic()
+        self.worker_beats = Servers(self, self.trust, topics.WORKERS, on_new=self.reassign)
+        self.consumer_beats = Servers(self, self.trust, topics.CONSUMERS, on_new=self.reassign)
+        self.assigner_beats = Servers(self, self.trust, topics.ASSIGNERS)
         self.fqn = self.get_fully_qualified_name()
-        self.boot = send_heartbeats(self, self.trust, topics.ASSIGNERS, self.fqn, lambda: len(self.current))
-        self.create_timer(ASSIGN_PERIOD, self.share)
+        self.boot = send_heartbeats(self, self.trust, topics.ASSIGNERS, self.fqn, self.uptime)
+        self.create_timer(ASSIGN_PERIOD, self.reassign)
 
     def destroy_node(self) -> None:
-        for servers in (self.workers, self.consumers, self.assigners):
-            servers.close()
+        for beats in (self.worker_beats, self.consumer_beats, self.assigner_beats):
+            beats.close()
         super().destroy_node()
 
-    def assigning(self) -> bool:
-        """True unless an assigner of a lower boot is alive."""
-        others = self.assigners.alive() - {self.fqn}
-        return not any((self.assigners.boot(other), other) < (self.boot, self.fqn) for other in others)
+    def uptime(self) -> int:
+        """Whole seconds since this assigner started (its heartbeats' load)."""
+        return int(time.monotonic() - self.started)
 
-    def share(self) -> None:
-        workers, consumers = self.workers.alive(), self.consumers.alive()
+    def in_charge(self) -> bool:
+        """True once warmed up, unless a longer-running assigner (or one of a lower boot
+        that started in the same second) is alive."""
+        if time.monotonic() - self.started < WARM_UP:
+            return False
+        mine = (-self.uptime(), self.boot, self.fqn)
+        others = self.assigner_beats.alive() - {self.fqn}
+        return not any((-self.assigner_beats.load(other), self.assigner_beats.boot(other), other) < mine
+                       for other in others)
+
+    def reassign(self) -> None:
+        workers, consumers = self.worker_beats.alive(), self.consumer_beats.alive()
         for worker in sorted(set(self.current) - workers):
             self.get_logger().warning(f"worker {worker} fell silent; taken from {self.current[worker]}")
-        for worker in sorted(self.workers.restarted() & set(self.current)):
+        for worker in sorted(self.worker_beats.restarted() & set(self.current)):
             self.get_logger().warning(f"worker {worker} started again; {self.current[worker]} is told")
         for consumer in consumers:
-            self.demand.hear(consumer, self.consumers.load(consumer))
-        if not self.assigning():                              # another's word counts: say nothing
+            self.demand.hear(consumer, self.consumer_beats.load(consumer))
+        if not self.in_charge():                             # another's word counts, or not yet ours
             for consumer in list(self.tellers):
                 self.destroy_publisher(self.tellers.pop(consumer))
-            self.current, self.told = {}, {}
+            self.told, self.current = {}, {}                 # coming to assign, it tells everyone again
             return
         self.current = assign(sorted(workers), self.demand.of(consumers), self.current)
-        for consumer, mine in sorted(workers_of(self.current, consumers).items()):
-            told = (mine, [self.workers.boot(w) for w in mine])
-            if self.told.get(consumer) != told:
+        retell = time.monotonic() - self.retold >= RETELL_PERIOD
+        if retell:
+            self.retold = time.monotonic()
+        for consumer, mine in sorted(served_by(self.current, consumers).items()):
+            told = (mine, [self.worker_beats.boot(w) for w in mine])
+            if retell or self.told.get(consumer) != told:
                 self.tell(consumer, *told)
         for consumer in set(self.tellers) - consumers:
             self.destroy_publisher(self.tellers.pop(consumer))
@@ -83,8 +102,9 @@ class Assigner(Node):
         self.version += 1
         self.tellers[consumer].publish(self.trust.sign(WorkerAssignment(
             assigner_boot=self.boot, version=self.version, workers=workers, boots=boots)))
+        if self.told.get(consumer) != (workers, boots):
+            self.get_logger().info(f"{consumer} has {plural(len(workers), 'worker')}")
         self.told[consumer] = (workers, boots)
-        self.get_logger().info(f"{consumer} has {plural(len(workers), 'worker')}")
 
 
 def main(argv=None) -> int:

@@ -7,12 +7,13 @@ not move its worker. The workers are shared out in proportion to demand; when th
 more workers than demand, each consumer gets its demand and the rest go evenly to those
 with demand (for the next burst), or to all if none has any. A consumer left with no
 worker of its own (a verifying manager, mostly idle) is lent one of the consumer with the
-most, so that its few episodes never wait for the next assignment. A worker stays with its
+most (the next one for the next such consumer), so that its few episodes never wait for
+the next assignment. A worker stays with its
 consumer while that consumer is within its share, so clients change only when the load
 moves. Everything is ordered by name: the same inputs, the same answer.
 """
 import time
-from collections import deque
+from collections import defaultdict, deque
 from typing import Callable
 
 DEMAND_WINDOW = 3.0          # seconds over which a consumer's highest demand counts
@@ -48,7 +49,7 @@ def assign(workers: list[str], demand: dict[str, int], current: dict[str, str]) 
     of the `current` pairs as the shares allow."""
     target = shares(demand, len(workers))
     count = dict.fromkeys(target, 0)
-    assigned, free = {}, []
+    assigned, free = {}, deque()
     for worker in sorted(workers):
         consumer = current.get(worker)
         if consumer in target and count[consumer] < target[consumer]:
@@ -58,17 +59,26 @@ def assign(workers: list[str], demand: dict[str, int], current: dict[str, str]) 
             free.append(worker)
     for consumer in sorted(target):
         while count[consumer] < target[consumer]:
-            assigned[free.pop(0)] = consumer
+            assigned[free.popleft()] = consumer
             count[consumer] += 1
     return assigned
 
 
-def workers_of(assigned: dict[str, str], consumers: set[str]) -> dict[str, list[str]]:
-    """Each consumer's workers: its own, or if it has none, the last of the consumer with
-    the most (lent: that worker then serves both)."""
-    own = {consumer: sorted(w for w, c in assigned.items() if c == consumer) for consumer in consumers}
-    richest = max(sorted(own), key=lambda consumer: len(own[consumer]), default=None)
-    return {consumer: mine or own[richest][-1:] for consumer, mine in own.items()}
+def served_by(assigned: dict[str, str], consumers: set[str]) -> dict[str, list[str]]:
+    """Each consumer's workers: its own, or if it has none, one lent by the consumer with
+    the most (its last, the one before for the next such consumer: a lent worker serves two)."""
+    own = defaultdict(list)
+    for worker, consumer in sorted(assigned.items()):
+        own[consumer].append(worker)
+    richest = own[max(sorted(consumers), key=lambda consumer: len(own[consumer]))] if consumers else []
+    served, lent = {}, 0
+    for consumer in sorted(consumers):
+        if own[consumer] or not richest:
+            served[consumer] = own[consumer]
+        else:
+            served[consumer] = [richest[-1 - lent % len(richest)]]
+            lent += 1
+    return served
 
 
 class Demand:
@@ -80,17 +90,22 @@ class Demand:
         self.heard: dict[str, deque] = {}          # consumer -> (when, demand), oldest first
 
     def hear(self, consumer: str, demand: int) -> None:
-        self.heard.setdefault(consumer, deque()).append((self.clock(), demand))
+        beats = self.heard.setdefault(consumer, deque())
+        beats.append((self.clock(), demand))
+        self.trim(beats)
+
+    def trim(self, beats: deque) -> None:
+        """Forget the beats older than the window, but the newest."""
+        while len(beats) > 1 and beats[0][0] < self.clock() - DEMAND_WINDOW:
+            beats.popleft()
 
     def of(self, consumers: set[str]) -> dict[str, int]:
         """The demand of each of `consumers` (0 for one not heard yet); the others are forgotten."""
-        now = self.clock()
         for name in set(self.heard) - consumers:
             del self.heard[name]
         demand = {}
         for name in consumers:
             beats = self.heard.get(name, deque())
-            while len(beats) > 1 and beats[0][0] < now - DEMAND_WINDOW:
-                beats.popleft()
+            self.trim(beats)
             demand[name] = max((d for _, d in beats), default=0)
         return demand

@@ -9,7 +9,6 @@ key; an answer not signed counts as none (the episode is sent again).
 """
 import os
 import time
-import zlib
 from collections import deque
 from typing import NamedTuple
 
@@ -26,6 +25,7 @@ from vsr_msgs_py.trust import Trust
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that became ready
 # Seconds a worker may hold an episode unanswered (one takes 0.1-1 s here); the test sets it short.
 EPISODE_TIMEOUT = float(os.environ.get("VSR_TEST_EPISODE_TIMEOUT", "60"))
+NO_WORKERS_WARNING = 30.0    # seconds episodes may wait with no worker assigned before it is said, and between
 
 
 class Sent(NamedTuple):
@@ -42,13 +42,14 @@ class Workers:
     def __init__(self, node: Node, trust: Trust, group):
         self.node, self.trust, self.group = node, trust, group
         self.assigned: dict[str, int] = {}       # service name -> boot, as the assigner said last
-        self.told = (None, 0)                    # (assigner_boot, version) of its last word
+        self.last_version = (None, 0)            # (assigner_boot, version) of the assigner's last word
+        self.waited_since = time.monotonic()     # for the warning that no assignment has come
         self.started_again: set[str] = set()     # workers given with a new boot, not yet dropped
         self.clients: dict = {}            # service name -> client
         self.ready: list = []              # the names of those whose service was matched once
         self.holding: dict = {}            # service name -> the Sent episode it holds, or None
         self.queue: deque = deque()
-        self.turn = zlib.crc32(node.get_name().encode())
+        self.turn = 0
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
         name = node.get_fully_qualified_name()
         trust.subscription(WorkerAssignment, topics.assignment_topic(name), self.on_assignment,
@@ -68,18 +69,25 @@ class Workers:
         return len(self.queue) + sum(held is not None for held in self.holding.copy().values())
 
     def on_assignment(self, msg: WorkerAssignment) -> None:
-        """The assigner's word: the newest of an assigner replaces what it said before."""
-        if msg.assigner_boot == self.told[0] and msg.version <= self.told[1]:
+        """The assigner's word: the newest of an assigner replaces what it said before (the
+        same one again, delivered twice after a link came back, changes nothing)."""
+        if msg.assigner_boot == self.last_version[0] and msg.version == self.last_version[1]:
+            return
+        if msg.assigner_boot == self.last_version[0] and msg.version < self.last_version[1]:
             raise ValueError(f"an assignment of version {msg.version}, older than the one taken")
         if len(msg.workers) != len(msg.boots):
             raise ValueError(f"{len(msg.workers)} workers with {len(msg.boots)} boots")
         assigned = {server_name(name): boot for name, boot in zip(msg.workers, msg.boots)}
         self.started_again |= {name for name, boot in assigned.items() if self.assigned.get(name, boot) != boot}
-        self.told, self.assigned = (msg.assigner_boot, msg.version), assigned
+        self.last_version, self.assigned = (msg.assigner_boot, msg.version), assigned
         self.refresh()
 
     def refresh(self) -> None:
         names, restarted, self.started_again = set(self.assigned), self.started_again, set()
+        if self.queue and not names and time.monotonic() - self.waited_since >= NO_WORKERS_WARNING:
+            self.waited_since = time.monotonic()
+            self.node.get_logger().warning(f"{len(self.queue)} episodes wait and no worker is assigned to this node: "
+                                           f"is a vsr-assigner running on this domain, with this key?")
         for name in set(self.clients) - (names - restarted):    # not ours, or new: its episode goes to another
             held = self.holding.pop(name)
             if held is not None and not held.item[1].done():
@@ -107,8 +115,8 @@ class Workers:
         self.dispatch()
 
     def dispatch(self) -> None:
-        """Round robin over the free workers from the one after the last served, starting
-        where the node's name says (a worker lent to two consumers is not the first of both)."""
+        """Round robin over the free workers from the one after the last served, so that
+        each worker gets episodes in turn."""
         names = self.ready
         start = self.turn
         for k in range(len(names)):
