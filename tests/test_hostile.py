@@ -88,8 +88,8 @@ def attacks(run_id: str, keyed: bool) -> list:
                                                    parents=[0] * ATTACKED.pop)),
         (topics.STATUS, RunStatus, RunStatus(run=run_id, generation=1, generations=ATTACKED.gens, eta=math.inf,
                                              elapsed=math.inf))] + [
-        (topic, Heartbeat, Heartbeat(server=name)) for topic in (topics.LEARNERS, topics.WORKERS)
-        for name in BAD_NAMES]
+        (topic, Heartbeat, Heartbeat(server=name))
+        for topic in (topics.LEARNERS, topics.WORKERS, topics.CONSUMERS, topics.ASSIGNERS) for name in BAD_NAMES]
 
 
 @dataclass
@@ -197,6 +197,8 @@ def test_no_node_of_the_attacked_run_raised(attacked):
 @pytest.mark.slow
 @pytest.mark.parametrize("problem", [
     "dropped a message on /vsr/heartbeats/learners: not signed",
+    "dropped a message on /vsr/heartbeats/consumers: not signed",
+    "dropped a message on /vsr/heartbeats/assigners: not signed",
     "dropped a message on /vsr/results: not signed",
     "is not a fully qualified ROS name", "server name of 251 characters",
     "a run's settings do not change", "dropped generation 4294967295",
