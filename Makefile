@@ -20,10 +20,10 @@ test: setup-tests
 test-fast: setup-tests
 	$(VENV)/bin/python -m pytest -m "not slow"
 
-# A small complete evolution on the distributed system (recorder, archive, manager, a
-# learner and a worker per core, each in its own process; 15-16 s here on a quiet day), then its
-# best robot re-simulated from the bag and drawn into runs/demo/best.gif. It prints where
-# its results are; runs/demo is made anew.
+# A small complete evolution on the distributed system (recorder, archive, assigner,
+# manager, a learner and a worker per core, each in its own process; 16-17 s here on a
+# quiet day), then its best robot re-simulated from the bag and drawn into
+# runs/demo/best.gif. It prints where its results are; runs/demo is made anew.
 demo: setup
 	rm -rf runs/demo
 	$(VENV)/bin/vsr-launch --task steps --strategy best-many --pop 6 --gens 3 --evals 10 --n0 4 \
