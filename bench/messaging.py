@@ -53,7 +53,7 @@ def fake_workers(names: list[str]) -> None:
 
     class Worker(worker_node.Worker):
         def on_evaluate(self, request, response):
-            if not self.episodes:
+            if not self.episodes and len(request.parameters):     # its first episode, not a ping
                 # One write: lines of the processes sharing the log must not run into each other.
                 os.write(1, f"first {self.get_name()} {time.time()}\n".encode())
             return super().on_evaluate(request, response)

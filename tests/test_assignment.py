@@ -1,5 +1,5 @@
 """Which workers serve which consumer (vsr_sim.assignment), without ROS."""
-from vsr_sim.assignment import DEMAND_WINDOW, Demand, assign, hamilton, served_by, shares
+from vsr_sim.assignment import assign, hamilton, served_by, shares
 
 
 def workers(n):
@@ -59,18 +59,21 @@ def test_every_worker_is_assigned_and_the_answer_does_not_depend_on_order():
     assert assign(workers(50), demand, {}) == got
 
 
-def test_demand_is_the_highest_of_the_window():
-    now = [0.0]
-    demand = Demand(clock=lambda: now[0])
-    demand.hear("a", 5)
-    now[0] = 1.0
-    demand.hear("a", 1)
-    demand.hear("b", 2)
-    assert demand.of({"a", "b", "c"}) == {"a": 5, "b": 2, "c": 0}
-    now[0] = 1.0 + DEMAND_WINDOW + 0.5
-    assert demand.of({"a", "b"}) == {"a": 1, "b": 2}              # the newest beat counts, however old
-    assert demand.of({"b"}) == {"b": 2} and "a" not in demand.heard   # a consumer gone is forgotten
-    for second in range(100):                                          # heard without being asked:
-        now[0] += 1.0                                                  # only the window is kept
-        demand.hear("b", second)
-    assert len(demand.heard["b"]) <= DEMAND_WINDOW + 1
+def test_a_worker_moves_only_where_episodes_wait():
+    start = assign(workers(12), {"a": 6, "b": 6}, {})
+    # All have more episodes than workers: a change of demand by one moves none.
+    assert assign(workers(12), {"a": 7, "b": 6}, start) == start
+    assert assign(workers(12), {"a": 8, "b": 10}, start) == start
+    # b's jobs end: the workers it does not need go to a's waiting episodes.
+    got = assign(workers(12), {"a": 9, "b": 2}, start)
+    assert sorted(got.values()).count("a") == 9 and all(got[w] == "a" for w in start if start[w] == "a")
+    # Workers to spare: a's demand rises within its workers, and nothing moves.
+    spare = assign(workers(12), {"a": 3, "b": 3}, start)
+    assert spare == start and assign(workers(12), {"a": 5, "b": 1}, spare) == start
+    # A consumer a quarter or more below its share, with episodes waiting, is filled up to it.
+    crowded = assign(workers(12), {"a": 12, "b": 0}, {})
+    assert sorted(crowded.values()).count("a") == 12
+    got = assign(workers(12), {"a": 12, "b": 12}, crowded)
+    assert sorted(got.values()).count("b") == 6
+    got = assign(workers(12), {"a": 12, "b": 12}, {**crowded, **dict.fromkeys(workers(12)[:5], "b")})
+    assert sorted(got.values()).count("b") == 5                         # one below: it stays

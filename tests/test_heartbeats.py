@@ -1,7 +1,8 @@
 """Heartbeats: a node that just started beats FAST times a period, so work reaches it
 while discovery settles, then once a period; a node whose executor is blocked by long
 callbacks beats on time, so it is never taken for gone while it works; and a reader
-hears beats whatever its own executor is doing."""
+hears beats whatever its own executor is doing; a woken heartbeat goes at once, though
+not sooner than EARLY_GAP after the last."""
 import threading
 import time
 
@@ -13,7 +14,7 @@ from ros_helpers import key, signed
 
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs_py import topics
-from vsr_msgs_py.heartbeats import FAST, Servers, send_heartbeats
+from vsr_msgs_py.heartbeats import EARLY_GAP, FAST, Servers, send_heartbeats
 from vsr_msgs_py.trust import Trust
 
 BLOCKED = 5.0                # seconds the busy node's executor is blocked at a time
@@ -64,6 +65,37 @@ def test_a_new_node_beats_fast_in_its_first_period_only(ros_context):
     assert len(first) >= FAST - 2            # the first may go before the listener is matched
     assert 2 <= len(later) <= 3              # 2.5 periods at one beat a period
 
+
+def test_a_woken_heartbeat_goes_at_once_but_not_sooner_than_the_gap(ros_context):
+    listener = rclpy.create_node("listener", context=ros_context)
+    heard = []
+    listener.create_subscription(Heartbeat, TOPIC, lambda msg: heard.append((time.monotonic(), msg.load)),
+                                 topics.HEARTBEAT_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(listener)
+    sender = rclpy.create_node("woken", context=ros_context)
+    load, wake = [0], threading.Event()
+    send_heartbeats(sender, Trust(sender, key()), TOPIC, "/woken/learn", lambda: load[0], wake)
+    try:
+        end = time.monotonic() + 2 * topics.HEARTBEAT_PERIOD           # past the fast first period
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        first = time.monotonic()
+        for told in (5, 6, 7):                                          # woken three times at once
+            load[0] = told
+            wake.set()
+            end = time.monotonic() + EARLY_GAP / 4
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.01)
+        woken = time.monotonic()
+        while time.monotonic() < woken + topics.HEARTBEAT_PERIOD / 2:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        executor.shutdown()
+    told_at = min(t for t, told in heard if told == 7)
+    assert told_at < woken + EARLY_GAP + 0.2, heard                  # well before the next period
+    after = [t for t, _ in heard if t > first]
+    assert len(after) <= 3 and all(b - a > EARLY_GAP / 2 for a, b in zip(after, after[1:])), heard
 
 
 def test_only_signed_heartbeats_of_valid_names_are_heard(ros_context):

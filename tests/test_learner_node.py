@@ -150,15 +150,20 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
 
 @pytest.mark.filterwarnings("ignore:failed to send response")     # the stuck worker's answer, once released
 def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor):
-    """A worker that is heard but never answers (a lost reply looks the same) holds an
-    episode for VSR_TEST_EPISODE_TIMEOUT (2 s here) only: then a worker that does answer
+    """A worker that is heard and answers pings but never an episode (a lost reply looks
+    the same) holds an episode for VSR_TEST_EPISODE_TIMEOUT (2 s here) only: then a worker that does answer
     has it, and the job is learned as the core learns it."""
     asked, release = threading.Event(), threading.Event()
     stuck = rclpy.create_node("stuck_worker", context=ros_context)
-    stuck.create_service(EvaluateEpisode, "~/evaluate_episode",
-                         lambda request, response: (asked.set(), release.wait(120), response)[-1],
-                         qos_profile=topics.SERVICE_QOS)
-    send_heartbeats(stuck, Trust(stuck, key()), topics.WORKERS, "/stuck_worker/evaluate_episode", lambda: 1)
+    trust = Trust(stuck, key())
+
+    def on_evaluate(request, response):
+        if len(request.parameters):                           # an episode; a ping is answered
+            asked.set()
+            release.wait(120)
+        return trust.sign(response, request)
+    stuck.create_service(EvaluateEpisode, "~/evaluate_episode", on_evaluate, qos_profile=topics.SERVICE_QOS)
+    send_heartbeats(stuck, trust, topics.WORKERS, "/stuck_worker/evaluate_episode", lambda: 1)
     spinner = SingleThreadedExecutor(context=ros_context)
     spinner.add_node(stuck)
     threading.Thread(target=spinner.spin, daemon=True).start()

@@ -23,23 +23,29 @@ from vsr_msgs_py.spin import until_shutdown
 from vsr_msgs_py.trust import Trust
 
 FAST = 5                     # heartbeats per period in a node's first period
+EARLY_GAP = topics.HEARTBEAT_PERIOD / FAST   # seconds at least between two heartbeats
 
 
-def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int]) -> int:
+def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Callable[[], int],
+                    wake: threading.Event | None = None) -> int:
     """Publish `server` and its load on `topic` every HEARTBEAT_PERIOD, and FAST times as
     often in the first period (a node that just started is heard while discovery settles,
     so work reaches it at once), from a thread of their own: a node is heard whatever its
     executor is doing (beats from timers on the executor that ran a learner's BO steps
-    came 10 s apart). The beats end with the node or its context. Returns their boot."""
+    came 10 s apart). Setting `wake` sends the next beat at once, though never sooner
+    than EARLY_GAP after the last: a load that changed is told without waiting. The beats
+    end with the node or its context. Returns their boot."""
     publish = trust.publisher(Heartbeat, topic, topics.HEARTBEAT_QOS)
     boot, sequence = secrets.randbits(64), itertools.count(1)
-    ended = threading.Event()
-    node.context.on_shutdown(ended.set)
+    ended, wake = threading.Event(), wake or threading.Event()
+    for event in (ended, wake):
+        node.context.on_shutdown(event.set)     # rclpy keeps bound methods only (weakly)
 
     def beat() -> None:
         started, last = time.monotonic(), 0
         with until_shutdown(node.context):
             while not ended.is_set():
+                wake.clear()                        # before the load is read: a change after it wakes the next
                 try:
                     last = load()
                 except Exception as error:          # beat on with the last load: a silent node loses its work
@@ -48,8 +54,10 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
                     publish(Heartbeat(server=server, load=last, boot=boot, sequence=next(sequence)))
                 except InvalidHandle:               # the node is destroyed
                     return
-                early = time.monotonic() - started < topics.HEARTBEAT_PERIOD
-                ended.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
+                sent = time.monotonic()
+                early = sent - started < topics.HEARTBEAT_PERIOD
+                wake.wait(topics.HEARTBEAT_PERIOD / FAST if early else topics.HEARTBEAT_PERIOD)
+                ended.wait(EARLY_GAP - (time.monotonic() - sent))
     threading.Thread(target=beat, name="heartbeats", daemon=False).start()     # see Servers
     return boot
 

@@ -2,17 +2,17 @@
 episodes (each learner, and each manager that verifies results), so that a consumer's
 clients, and the replies that cross the network, do not grow with the cluster.
 
-It hears the workers' heartbeats and the consumers' (their demand: episodes held or
-waiting), shares the workers out every ASSIGN_PERIOD and when a node joins
-(vsr_sim.assignment), and publishes to each consumer whose workers changed its
-vsr_msgs/WorkerAssignment on the consumer's ~/workers (latched, signed). A worker that
-falls silent for HEARTBEAT_TIMEOUT, or starts again (a new boot), is taken from its
-consumer or given with its new boot, so the consumer sends the episode it held again.
-It says nothing for its first WARM_UP, while it hears who is there: a restarted assigner
-does not strip the consumers of the workers it has not heard yet. Assigners beat their
-time up: of those alive the longest running assigns (the lower boot if they started in
-the same second), the others say nothing; one that comes to assign tells every consumer
-again. vsr-launch and vsr-campaign start one.
+It hears the workers' heartbeats and the consumers' (their demand: the most episodes
+held or waiting since their last beat), shares the workers out every ASSIGN_PERIOD and
+when a node joins (vsr_sim.assignment), and publishes to each consumer whose workers
+changed its vsr_msgs/WorkerAssignment on the consumer's ~/workers (latched, signed). A
+worker that falls silent for HEARTBEAT_TIMEOUT, or starts again (a new boot), is taken
+from its consumer or given with its new boot, so the consumer sends the episode it held
+again. It says nothing for its first WARM_UP, while it hears who is there: a restarted
+assigner does not strip the consumers of the workers it has not heard yet. Assigners
+beat their time up: of those alive the longest running assigns (the lower boot if they
+started in the same second), the others say nothing; one that comes to assign tells
+every consumer again. vsr-launch and vsr-campaign start one.
 """
 import argparse
 import time
@@ -26,9 +26,9 @@ from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.text import plural
 from vsr_msgs_py.trust import Trust
-from vsr_sim.assignment import Demand, assign, served_by
+from vsr_sim.assignment import assign, served_by
 
-ASSIGN_PERIOD = 0.5          # seconds between assignments
+ASSIGN_PERIOD = 0.25         # seconds between assignments
 RETELL_PERIOD = 5.0          # seconds after which every consumer is told again, changed or not: one that
                              # took the word of an assigner that since stepped down hears the right one
 WARM_UP = 1.5 * topics.HEARTBEAT_PERIOD   # seconds of listening before the first word
@@ -38,7 +38,6 @@ class Assigner(Node):
     def __init__(self, options):
         super().__init__(options.name or unique_name("assigner"))
         self.trust = Trust(self, options.key)
-        self.demand = Demand()
         self.current: dict[str, str] = {}                # worker -> consumer
         self.told: dict[str, tuple] = {}                 # consumer -> the (workers, boots) it was sent
         self.version = 0
@@ -76,14 +75,13 @@ class Assigner(Node):
             self.get_logger().warning(f"worker {worker} fell silent; taken from {self.current[worker]}")
         for worker in sorted(self.worker_beats.restarted() & set(self.current)):
             self.get_logger().warning(f"worker {worker} started again; {self.current[worker]} is told")
-        for consumer in consumers:
-            self.demand.hear(consumer, self.consumer_beats.load(consumer))
         if not self.in_charge():                             # another's word counts, or not yet ours
             for consumer in list(self.tellers):
                 self.destroy_publisher(self.tellers.pop(consumer))
             self.told, self.current = {}, {}                 # coming to assign, it tells everyone again
             return
-        self.current = assign(sorted(workers), self.demand.of(consumers), self.current)
+        demand = {consumer: self.consumer_beats.load(consumer) for consumer in consumers}
+        self.current = assign(sorted(workers), demand, self.current)
         retell = time.monotonic() - self.retold >= RETELL_PERIOD
         if retell:
             self.retold = time.monotonic()

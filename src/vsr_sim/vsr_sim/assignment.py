@@ -1,22 +1,18 @@
 """Which simulation workers serve which consumer of episodes (a learner, or a manager
 that verifies results), without ROS.
 
-Each consumer says its demand in its heartbeats: the episodes it holds or has waiting;
-its highest over the last DEMAND_WINDOW counts, so a job's pause between episodes does
-not move its worker. The workers are shared out in proportion to demand; when there are
-more workers than demand, each consumer gets its demand and the rest go evenly to those
-with demand (for the next burst), or to all if none has any. A consumer left with no
+Each consumer says its demand in its heartbeats (vsr_sim.workers): the most episodes it
+held or had waiting since its last beat, so a job's pause between episodes does not move
+its worker. Each consumer's share is in proportion to its demand; when there are more
+workers than demand, its demand and an even part of the rest if it has any demand (for
+the next burst), or an even part of all if none has any. A worker moves only where it
+serves episodes that wait (`assign`): each move costs the consumers a new client, and
+every process of the domain the discovery of its endpoints. A consumer left with no
 worker of its own (a verifying manager, mostly idle) is lent one of the consumer with the
 most (the next one for the next such consumer), so that its few episodes never wait for
-the next assignment. A worker stays with its
-consumer while that consumer is within its share, so clients change only when the load
-moves. Everything is ordered by name: the same inputs, the same answer.
+the next assignment. Everything is ordered by name: the same inputs, the same answer.
 """
-import time
 from collections import defaultdict, deque
-from typing import Callable
-
-DEMAND_WINDOW = 3.0          # seconds over which a consumer's highest demand counts
 
 
 def hamilton(weights: dict[str, int], total: int) -> dict[str, int]:
@@ -45,23 +41,39 @@ def shares(demand: dict[str, int], workers: int) -> dict[str, int]:
 
 
 def assign(workers: list[str], demand: dict[str, int], current: dict[str, str]) -> dict[str, str]:
-    """Worker -> consumer for the live `workers` and consumers (`demand`), moving as few
-    of the `current` pairs as the shares allow."""
+    """Worker -> consumer for the live `workers` and consumers (`demand`), keeping the
+    `current` pairs but where a move serves episodes that wait: a worker new or freed goes
+    to a consumer with episodes waiting, else to one below its share; a worker its consumer
+    does not need goes to one with episodes waiting; and a consumer with episodes waiting
+    and at least a quarter below its share is filled up to it from those above theirs. A
+    consumer's demand changing by one, when all have more than their workers, moves none."""
     target = shares(demand, len(workers))
-    count = dict.fromkeys(target, 0)
-    assigned, free = {}, deque()
+    own: dict[str, list[str]] = {consumer: [] for consumer in target}
+    free = deque()
     for worker in sorted(workers):
-        consumer = current.get(worker)
-        if consumer in target and count[consumer] < target[consumer]:
-            assigned[worker] = consumer
-            count[consumer] += 1
-        else:
-            free.append(worker)
-    for consumer in sorted(target):
-        while count[consumer] < target[consumer]:
-            assigned[free.popleft()] = consumer
-            count[consumer] += 1
-    return assigned
+        (own[current[worker]] if current.get(worker) in own else free).append(worker)
+
+    def waiting(consumer: str) -> int:
+        """Its episodes without a worker (negative: its workers without an episode)."""
+        return demand[consumer] - len(own[consumer])
+
+    def below(consumer: str) -> int:
+        return target[consumer] - len(own[consumer])
+
+    def neediest(consumers: list[str]) -> str:
+        return max(sorted(consumers), key=below)
+
+    for wanting in (lambda c: waiting(c) > 0, lambda c: below(c) > 0):
+        while free and (takers := [c for c in own if wanting(c)]):
+            own[neediest(takers)].append(free.popleft())
+    while (takers := [c for c in own if waiting(c) > 0]) and (givers := [c for c in own if waiting(c) < 0]):
+        giver = min(sorted(givers), key=waiting)                      # the one with the most idle
+        own[neediest(takers)].append(own[giver].pop())
+    for taker in sorted(own, key=lambda c: (-below(c), c)):
+        if waiting(taker) > 0 and below(taker) >= -(-target[taker] // 4):     # a quarter, rounded up
+            while waiting(taker) > 0 and below(taker) > 0 and (givers := [c for c in own if below(c) < 0]):
+                own[taker].append(own[min(sorted(givers), key=below)].pop())
+    return {worker: consumer for consumer, mine in own.items() for worker in mine}
 
 
 def served_by(assigned: dict[str, str], consumers: set[str]) -> dict[str, list[str]]:
@@ -79,33 +91,3 @@ def served_by(assigned: dict[str, str], consumers: set[str]) -> dict[str, list[s
             served[consumer] = [richest[-1 - lent % len(richest)]]
             lent += 1
     return served
-
-
-class Demand:
-    """The consumers' demands as their heartbeats say, each its highest over the last
-    DEMAND_WINDOW; time comes from `clock`, so tests need not sleep."""
-
-    def __init__(self, clock: Callable[[], float] = time.monotonic):
-        self.clock = clock
-        self.heard: dict[str, deque] = {}          # consumer -> (when, demand), oldest first
-
-    def hear(self, consumer: str, demand: int) -> None:
-        beats = self.heard.setdefault(consumer, deque())
-        beats.append((self.clock(), demand))
-        self.trim(beats)
-
-    def trim(self, beats: deque) -> None:
-        """Forget the beats older than the window, but the newest."""
-        while len(beats) > 1 and beats[0][0] < self.clock() - DEMAND_WINDOW:
-            beats.popleft()
-
-    def of(self, consumers: set[str]) -> dict[str, int]:
-        """The demand of each of `consumers` (0 for one not heard yet); the others are forgotten."""
-        for name in set(self.heard) - consumers:
-            del self.heard[name]
-        demand = {}
-        for name in consumers:
-            beats = self.heard.get(name, deque())
-            self.trim(beats)
-            demand[name] = max((d for _, d in beats), default=0)
-        return demand

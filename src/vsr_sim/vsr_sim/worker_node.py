@@ -5,8 +5,9 @@ a single-threaded executor, and says so on /vsr/heartbeats/workers from a thread
 own, so it is heard during long episodes too (the simulator runs Python between its
 steps, which lets the heartbeat thread in). A bad request (invalid body, unknown task,
 wrong-length or non-finite parameters) gets success = false and a message naming the
-problem, an unsigned one an unsigned refusal; the node keeps serving, and signs its
-answers.
+problem, an unsigned one an unsigned refusal; one without parameters is a ping, answered
+at once (a consumer's first request over a new client); the node keeps serving, and signs
+its answers.
 """
 import argparse
 import math
@@ -44,6 +45,9 @@ class Worker(Node):
         if not self.trust.signed(request, "an episode request"):
             response.success, response.message, response.q = False, "not signed with the deployment key", math.nan
             return response
+        if not len(request.parameters):
+            response.success, response.message, response.q = True, "", math.nan
+            return self.trust.sign(response, request)
         self.busy = True
         try:
             task = Task(**task_fields(request.task))

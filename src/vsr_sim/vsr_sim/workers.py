@@ -1,13 +1,20 @@
 """The client of the simulation workers (worker_node): episodes are sent to the workers
 the assigner (assigner_node) gives this node on its ~/workers, one at a time to each, so
-faster workers get more. The node says its demand (episodes held or waiting) on
-/vsr/heartbeats/consumers, and hears no worker itself: its clients are those of its own
-workers. An episode held by a worker taken from it (fallen silent, or given to another)
-or that started again, or that it has not answered in EPISODE_TIMEOUT (a reply can be
-lost), is sent again; the first answer counts. Requests go signed with the deployment
-key; an answer not signed counts as none (the episode is sent again).
+faster workers get more. A worker gets episodes once it has answered a ping (a request
+without parameters) over this node's new client: a worker that has not yet discovered
+the client's reader drops its answer (rmw_fastrtps waits 100 ms for it), and a lost
+episode would wait EPISODE_TIMEOUT, a lost ping PING_TIMEOUT. The node says its demand
+(the most episodes it held or had waiting since its last heartbeat, so a job's pause
+between episodes does not move its worker) on /vsr/heartbeats/consumers, at once when it
+has halved or doubled, and hears no worker itself: its clients are those of its own
+workers. A worker given to another finishes the episode it holds for this node first. An
+episode held by a worker fallen silent or started again, or that it has not answered in
+EPISODE_TIMEOUT (a reply can be lost), is sent again; the first answer counts. Requests
+go signed with the deployment key; an answer not signed counts as none (the episode is
+sent again).
 """
 import os
+import threading
 import time
 from collections import deque
 from typing import NamedTuple
@@ -23,8 +30,12 @@ from vsr_msgs_py.names import server_name
 from vsr_msgs_py.trust import Trust
 
 REFRESH_PERIOD = 0.25        # seconds between looks for workers that became ready
+PING_TIMEOUT = 1.0           # seconds after which a ping not answered is sent again
 # Seconds a worker may hold an episode unanswered (one takes 0.1-1 s here); the test sets it short.
 EPISODE_TIMEOUT = float(os.environ.get("VSR_TEST_EPISODE_TIMEOUT", "60"))
+# Seconds a worker given to another may go on with an episode for this node before it is
+# sent again (a worker that fell silent is taken too, after HEARTBEAT_TIMEOUT).
+FINISH_TIMEOUT = 5.0
 NO_WORKERS_WARNING = 30.0    # seconds episodes may wait with no worker assigned before it is said, and between
 
 
@@ -46,27 +57,50 @@ class Workers:
         self.waited_since = time.monotonic()     # for the warning that no assignment has come
         self.started_again: set[str] = set()     # workers given with a new boot, not yet dropped
         self.clients: dict = {}            # service name -> client
-        self.ready: list = []              # the names of those whose service was matched once
+        self.answered: set[str] = set()    # those that answered a ping
+        self.pinged: dict = {}             # service name -> (call, when, request) of its unanswered ping
         self.holding: dict = {}            # service name -> the Sent episode it holds, or None
+        self.leaving: dict = {}            # service name -> when it was given to another, while it
+                                           # finishes the episode it holds for this node
         self.queue: deque = deque()
         self.turn = 0
+        self.told = self.peak = 0          # the demand last told, the highest since
+        self.wake = threading.Event()      # tells the demand at once
         node.create_timer(REFRESH_PERIOD, self.refresh, callback_group=group)
         name = node.get_fully_qualified_name()
         trust.subscription(WorkerAssignment, topics.assignment_topic(name), self.on_assignment,
                            topics.ASSIGNMENT_QOS, callback_group=group)
-        send_heartbeats(node, trust, topics.CONSUMERS, name, self.demand)
+        send_heartbeats(node, trust, topics.CONSUMERS, name, self.demand, self.wake)
 
     def evaluate(self, request) -> Future:
         """A future of the episode's (q, unstable)."""
         future = Future()
         self.queue.append((self.trust.sign(request), future))
         self.dispatch()
+        self.note_demand()
         return future
 
-    def demand(self) -> int:
-        """The episodes held or waiting, read by the heartbeat thread (from a copy: the
-        executor may change the table meanwhile, and an error would end the beats)."""
+    def wanted(self) -> int:
+        """The episodes held or waiting (from a copy: the heartbeat thread reads it while
+        the executor may change the table)."""
         return len(self.queue) + sum(held is not None for held in self.holding.copy().values())
+
+    def demand(self) -> int:
+        """The demand to tell, read by the heartbeat thread: the most episodes held or
+        waiting since it last read."""
+        now = self.wanted()
+        self.told, self.peak = max(self.peak, now), now
+        return self.told
+
+    def note_demand(self) -> None:
+        """Wake the heartbeat if the demand has doubled or halved since it was told."""
+        now = self.wanted()
+        self.peak = max(self.peak, now)
+        if now > 0 and now >= 2 * self.told:
+            self.wake.set()
+        elif self.told > 0 and now <= self.told // 2:
+            self.peak = now                  # the fall is told, not the peak before it
+            self.wake.set()
 
     def on_assignment(self, msg: WorkerAssignment) -> None:
         """The assigner's word: the newest of an assigner replaces what it said before (the
@@ -88,15 +122,23 @@ class Workers:
             self.waited_since = time.monotonic()
             self.node.get_logger().warning(f"{len(self.queue)} episodes wait and no worker is assigned to this node: "
                                            f"is a vsr-assigner running on this domain, with this key?")
+        now = time.monotonic()
+        for name in set(self.leaving) & (names - restarted):     # given back while it finished
+            del self.leaving[name]
         for name in set(self.clients) - (names - restarted):    # not ours, or new: its episode goes to another
-            held = self.holding.pop(name)
+            held = self.holding[name]
+            if name not in names and held is not None and not held.item[1].done() \
+                    and now - self.leaving.setdefault(name, now) < FINISH_TIMEOUT:
+                continue                                         # it finishes the episode first
+            self.holding.pop(name)
+            self.leaving.pop(name, None)
             if held is not None and not held.item[1].done():
                 self.queue.appendleft(held.item)
             self.node.destroy_client(self.clients.pop(name))
-            self.ready = [n for n in self.ready if n != name]
-            goes = "; its episode goes to another" if held is not None else ""
+            self.answered.discard(name)
+            self.pinged.pop(name, None)
+            goes = "; its episode goes to another" if held is not None and not held.item[1].done() else ""
             self.node.get_logger().info(f"worker {name} {'started again' if name in names else 'left'}{goes}")
-        now = time.monotonic()
         for name, held in self.holding.items():
             if held is not None and now - held.when >= EPISODE_TIMEOUT:
                 self.holding[name] = None
@@ -110,14 +152,34 @@ class Workers:
                                                          callback_group=self.group)
             self.holding[name] = None
             self.node.get_logger().info(f"worker {name} joined")
-        self.ready = [name for name, client in self.clients.items()     # a graph query: costly, asked once
-                      if name in self.ready or client.service_is_ready()]
+        for name, client in self.clients.items():
+            call, when, _ = self.pinged.get(name, (None, -PING_TIMEOUT, None))
+            if name in self.answered or now - when < PING_TIMEOUT:
+                continue
+            if call is not None:
+                client.remove_pending_request(call)
+            if client.service_is_ready():                                    # a graph query: costly
+                ping = self.trust.sign(EvaluateEpisode.Request())
+                call = client.call_async(ping)
+                self.pinged[name] = (call, now, ping)
+                call.add_done_callback(lambda call, n=name: self.on_ping(n, call))
         self.dispatch()
+
+    def on_ping(self, name: str, call) -> None:
+        """Any answer to the ping, signed, shows that the worker's answers reach us."""
+        sent, _, ping = self.pinged.get(name, (None, 0, None))
+        if sent is not call:
+            return
+        del self.pinged[name]
+        response = call.result()
+        if response is not None and self.trust.signed(response, f"an answer of worker {name}", ping):
+            self.answered.add(name)
+            self.dispatch()
 
     def dispatch(self) -> None:
         """Round robin over the free workers from the one after the last served, so that
         each worker gets episodes in turn."""
-        names = self.ready
+        names = [name for name in self.clients if name in self.answered and name not in self.leaving]
         start = self.turn
         for k in range(len(names)):
             if not self.queue:
@@ -146,3 +208,4 @@ class Workers:
             else:
                 future.set_result((response.q, response.unstable))
         self.dispatch()
+        self.note_demand()
