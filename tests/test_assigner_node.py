@@ -1,7 +1,8 @@
 """The assigner node in its own process, with real workers and a consumer in the test:
 a worker is given to the consumer; one started again under its name comes with its new
 boot; a killed one is taken away within HEARTBEAT_TIMEOUT, not before; one whose
-executor is blocked stays; of two assigners the one running longer assigns."""
+executor is blocked stays; of two assigners the one running longer assigns; one started
+under the name of another exits with 2."""
 import signal
 import time
 
@@ -66,10 +67,11 @@ def test_the_assigner_follows_the_workers(ros_context, executor):
         assert BLOCKED in consumer.workers()                     # its executor has not run since it began
         # A second assigner on the domain: the first, running longer, goes on assigning; a
         # word of the second before it heard the first is told over within RETELL_PERIOD.
-        assigners = {}
-        consumer.node.create_subscription(Heartbeat, topics.ASSIGNERS,
-                                          lambda beat: assigners.__setitem__(beat.server, beat.boot),
-                                          topics.HEARTBEAT_QOS)
+        assigners, uptimes = {}, {}
+
+        def heard(beat):
+            assigners[beat.server], uptimes[beat.server] = beat.boot, beat.load
+        consumer.node.create_subscription(Heartbeat, topics.ASSIGNERS, heard, topics.HEARTBEAT_QOS)
         second = start([executable("vsr-assigner"), "--name", "second_assigner"])
         deadline = time.monotonic() + 60
         while len(assigners) < 2:
@@ -86,6 +88,12 @@ def test_the_assigner_follows_the_workers(ros_context, executor):
             executor.spin_once(timeout_sec=0.1)
         assert {msg.assigner_boot for msg in consumer.told[spoken:]} == {assigners["/first_assigner"]}
         assert consumer.told[-1].assigner_boot == assigners["/first_assigner"] and REAL in consumer.workers()
+        while uptimes["/second_assigner"] < topics.HEARTBEAT_TIMEOUT:      # past the time it would exit itself
+            executor.spin_once(timeout_sec=0.1)
+        twin = start([executable("vsr-assigner"), "--name", "second_assigner"])
+        assert twin.wait(timeout=60) == 2, output(twin)
+        assert "another assigner runs as /second_assigner: start this one with another --name" in output(twin)
+        assert second.poll() is None
     finally:
         for process in (assigner, worker, second):
             if process is not None and process.poll() is None:

@@ -141,6 +141,11 @@ class Servers:
         with self.lock:
             return self.loads[server]
 
+    def boots_of(self, server: str) -> set[int]:
+        """Every boot heard of the server."""
+        with self.lock:
+            return set(self.boots.get(server, ()))
+
     def restarted(self) -> set[str]:
         """The servers that started again since the last call, without falling silent."""
         with self.lock:

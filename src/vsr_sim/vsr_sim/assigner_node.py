@@ -12,7 +12,8 @@ again. It says nothing for its first WARM_UP, while it hears who is there: a res
 assigner does not strip the consumers of the workers it has not heard yet. Assigners
 beat their time up: of those alive the longest running assigns (the lower boot if they
 started in the same second), the others say nothing; one that comes to assign tells
-every consumer again. vsr-launch and vsr-campaign start one.
+every consumer again. One that hears another under its own name in its first
+HEARTBEAT_TIMEOUT exits with 2. vsr-launch and vsr-campaign start one.
 """
 import argparse
 import time
@@ -70,6 +71,11 @@ class Assigner(Node):
                        for other in others)
 
     def reassign(self) -> None:
+        if self.uptime() < topics.HEARTBEAT_TIMEOUT and self.assigner_beats.boots_of(self.fqn) - {self.boot}:
+            self.get_logger().error(f"another assigner runs as {self.fqn}: start this one with another --name")
+            self.exit_code = 2
+            self.context.try_shutdown()
+            return
         workers, consumers = self.worker_beats.alive(), self.consumer_beats.alive()
         for worker in sorted(set(self.current) - workers):
             self.get_logger().warning(f"worker {worker} fell silent; taken from {self.current[worker]}")
