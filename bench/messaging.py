@@ -27,13 +27,13 @@ TICK = os.sysconf("SC_CLK_TCK")
 IDLE_SECONDS = 10.0          # how long the idle nodes' CPU is measured, before the run
 
 
-def fake_workers(names: list[str]) -> None:
+def fake_workers(names: list[str], episode_seconds: float = 0.0) -> None:
     """The real worker nodes, several in this process, with an episode that takes no
-    time (q is the mean of the parameters); each prints `first <name> <time>` at its
-    first episode."""
+    CPU (q is the mean of the parameters) and `episode_seconds` of sleep, on as many
+    threads as workers; each prints `first <name> <time>` at its first episode."""
     import argparse
 
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from vsr_msgs_py.signing import key_of
@@ -47,6 +47,7 @@ def fake_workers(names: list[str]) -> None:
             pass
 
         def run(self, parameters):
+            time.sleep(episode_seconds)
             return float(parameters.mean())
 
     worker_node.Arena = Arena
@@ -59,7 +60,7 @@ def fake_workers(names: list[str]) -> None:
             return super().on_evaluate(request, response)
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    executor = SingleThreadedExecutor()            # as each worker's own
+    executor = MultiThreadedExecutor(len(names)) if episode_seconds else SingleThreadedExecutor()   # as each's own
     for name in names:
         executor.add_node(Worker(argparse.Namespace(name=name, key=key_of())))
     with signals_shut_down(watchdog=True):         # as the nodes stop (rclpy's handler once left one spinning)
@@ -91,13 +92,16 @@ def cpu_seconds(pid: int) -> float:
 class Balance:
     """How much of the workers' time the assignment leaves idle while episodes wait: every
     second, the worker slots of consumers that have more workers than demand, up to the
-    episodes of those that have fewer (demand from the consumers' heartbeats, workers from
-    the assignments they are sent; a worker lent to a second consumer counts for its
-    owner, the one with more workers), over all the workers' time."""
+    episodes of those that have fewer (demand from the consumers' heartbeats: the most
+    each held or had waiting since its beat before; workers from the assignments they are
+    sent; a worker lent to a second consumer counts for its owner, the one with more
+    workers), over all the workers' time; bench/balance.py measures by the workers'
+    own time instead."""
 
     def __init__(self, node):
         self.node, self.demand, self.workers = node, {}, {}
-        self.idle_while_waiting = self.worker_seconds = 0.0
+        self.idle_while_waiting = self.worker_seconds = self.seconds = 0.0
+        self.beats = 0                                   # consumers' heartbeats heard while sampling
         node.create_subscription(Heartbeat, topics.CONSUMERS, self.heard, topics.HEARTBEAT_QOS)
 
     def heard(self, beat) -> None:
@@ -106,6 +110,7 @@ class Balance:
                                           lambda told, c=beat.server: self.workers.__setitem__(c, list(told.workers)),
                                           topics.ASSIGNMENT_QOS)
         self.demand[beat.server] = beat.load
+        self.beats += self.seconds > 0
 
     def sample(self, seconds: float) -> None:
         owner = {}
@@ -116,6 +121,11 @@ class Balance:
         idle = sum(max(0, n - self.demand.get(c, 0)) for c, n in own.items())
         self.idle_while_waiting += min(waiting, idle) * seconds
         self.worker_seconds += len(owner) * seconds
+        self.seconds += seconds
+
+    def beats_per_s(self) -> float:
+        """A consumer's heartbeats a second, on average, while sampled."""
+        return self.beats / len(self.demand) / self.seconds if self.seconds else math.nan
 
     def share(self) -> float:
         """The idle share (NaN for a system without an assigner)."""
@@ -141,15 +151,16 @@ class Measured:
     learner_mib: float          # a learner's resident memory then
     idle_assigner: float        # cores the assigner used then (NaN without one)
     idle_while_waiting: float   # Balance.share() over the run
+    consumer_beats_per_s: float  # heartbeats a second of each consumer (learner, manager) during the run
 
 
 def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots: int,
             limit: float = 600, per_process: int = PER_PROCESS, on_workers_host=lambda args: args,
-            probe=lambda: 0, settle: float = 5.0) -> Measured:
+            probe=lambda: 0, settle: float = 5.0, episode_seconds: float = 0.0) -> Measured:
     """The run's figures; `on_workers_host` is the command that runs the stand-in
     workers' args (bench/wire.py: on another simulated host), and `probe` is read with
     the CPU at every status; the nodes have `settle` seconds to find each other before
-    their idle CPU is measured."""
+    their idle CPU is measured; a stand-in episode sleeps `episode_seconds`."""
     bin_dir = os.path.dirname(sys.executable)
     run = ["-p", "task:=steps", "-p", "strategy:=no-bo", "-p", f"pop:={pop}", "-p", f"gens:={gens}",
            "-p", f"evals:={evals}", "-p", "n0:=1", "-p", "seed:=1"]
@@ -164,7 +175,7 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
             if os.path.exists(os.path.join(bin_dir, "vsr-assigner")) else []
         nodes += assigners
         names = [f"fake_worker_{i}" for i in range(workers)]
-        worker_processes = [start(on_workers_host([sys.executable, __file__, "--fake-workers",
+        worker_processes = [start(on_workers_host([sys.executable, __file__, "--fake-workers", str(episode_seconds),
                                                    *names[i:i + per_process]]))
                             for i in range(0, workers, per_process)]
         learner_processes = [start([os.path.join(bin_dir, "vsr-learner"), "--slots", str(slots),
@@ -226,6 +237,7 @@ def measure(learners: int, workers: int, pop: int, gens: int, evals: int, slots:
                     probed_idle_per_s=probed_idle,
                     idle_learner=sum(idle[p.pid] for p in learner_processes) / learners, learner_mib=learner_mib,
                     idle_while_waiting=balance.share(),
+                    consumer_beats_per_s=balance.beats_per_s(),
                     idle_assigner=idle[assigners[0].pid] if assigners else math.nan,
                     idle_worker_process=sum(idle[p.pid] for p in worker_processes) / len(worker_processes))
 
@@ -239,6 +251,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--fake-workers"]:
-        fake_workers(sys.argv[2:])
+        fake_workers(sys.argv[3:], float(sys.argv[2]))
     else:
         main()

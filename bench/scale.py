@@ -36,7 +36,8 @@ def main() -> None:
               flush=True)
         print("  ms of CPU per round trip: " + ", ".join(f"{role} {1000 * used:.2f}"
                                                        for role, used in got.cpu_by_role.items()))
-        print(f"  worker time idle while episodes waited (by the consumers' demand): {got.idle_while_waiting:.4f}")
+        print(f"  worker time idle while episodes waited (by the consumers' demand): {got.idle_while_waiting:.4f}; "
+              f"a consumer's heartbeats a second: {got.consumer_beats_per_s:.2f}")
         if got.unserved:
             print("  never served: " + ", ".join(got.unserved))
         for line in got.false_departures:
