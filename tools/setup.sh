@@ -204,6 +204,9 @@ step_packages() {
   for pkg in vsr_sim vsr_learner vsr_evolution vsr_msgs_py; do
     fresh "$pkg" "src/$pkg" && continue
     say "installing src/$pkg"
+    # setuptools builds in src/<pkg>/build and keeps what is there: a module moved or
+    # removed would be installed still (vsr_msgs_py's holds its CMake build, kept).
+    [ "$pkg" = vsr_msgs_py ] || rm -rf "src/$pkg/build"
     run "install $pkg" "read the log, fix src/$pkg, then: make setup" \
       pip install -v --no-deps --no-build-isolation --force-reinstall "src/$pkg"
     stamp "$pkg" "src/$pkg"
