@@ -38,7 +38,7 @@ def fake_workers(names: list[str], episode_seconds: float = 0.0) -> None:
 
     from vsr_msgs_py.signing import key_of
     from vsr_msgs_py.spin import signals_shut_down
-    from vsr_sim import worker_node
+    from vsr_sim.serving import worker_node
 
     class Arena:                    # an episode that costs nothing: only the messaging is timed
         unstable = []

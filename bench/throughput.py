@@ -31,7 +31,7 @@ RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", st
        "--n0", "1", "--seed", "1"]
 ORDER = ("system", "pool", "pool", "system", "system", "pool")
 SYSTEM_MODULES = ["vsr_evolution.cli.launch", "vsr_evolution.nodes.manager", "vsr_evolution.nodes.recorder",
-                  "vsr_learner.archive_node", "vsr_learner.learner_node"]     # and vsr_sim.worker_node a worker
+                  "vsr_learner.archive_node", "vsr_learner.learner_node"]     # and vsr_sim.serving.worker_node a worker
 POOL_MODULES = ["vsr_evolution.cli.evolve"]                                    # and vsr_learner.job a process
 FILES = ("generations.csv", "result.json")
 
@@ -79,7 +79,8 @@ def main() -> None:
         same = identical(out, len(ORDER))
     system_start, pool_start = [], []
     for _ in range(3):
-        system_start.append(start_up_seconds(SYSTEM_MODULES + ["vsr_sim.worker_node"] * options.workers, node=True))
+        system_start.append(start_up_seconds(SYSTEM_MODULES + ["vsr_sim.serving.worker_node"] * options.workers,
+                                             node=True))
         pool_start.append(start_up_seconds(POOL_MODULES + ["vsr_learner.job"] * options.workers, node=False))
     system, pool = statistics.median(times["system"]), statistics.median(times["pool"])
     extra = statistics.median(system_start) - statistics.median(pool_start)

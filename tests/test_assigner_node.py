@@ -14,7 +14,7 @@ from vsr_msgs.msg import Heartbeat, WorkerAssignment
 from vsr_msgs_py import topics
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.trust import Trust
-from vsr_sim.assigner_node import RETELL_PERIOD
+from vsr_sim.serving.assigner_node import RETELL_PERIOD
 
 REAL = "/assigned_worker/evaluate_episode"
 BLOCKED = "/blocked_worker/evaluate_episode"

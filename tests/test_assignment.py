@@ -1,5 +1,5 @@
-"""Which workers serve which consumer (vsr_sim.assignment), without ROS."""
-from vsr_sim.assignment import assign, hamilton, served_by, shares
+"""Which workers serve which consumer (vsr_sim.serving.assignment), without ROS."""
+from vsr_sim.serving.assignment import assign, hamilton, served_by, shares
 
 
 def workers(n):

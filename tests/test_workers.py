@@ -1,4 +1,4 @@
-"""The client of the workers (vsr_sim.workers) in the test process, with a worker of the
+"""The client of the workers (vsr_sim.serving.workers) in the test process, with a worker of the
 test that answers when told: it follows what the assigner says (the newest word; one
 delivered twice changes nothing; an older one is refused); a worker given to another
 finishes the episode it holds, gets no other, and after FINISH_TIMEOUT its episode is
@@ -17,7 +17,7 @@ from vsr_msgs.msg import WorkerAssignment
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
 from vsr_msgs_py.trust import Trust
-from vsr_sim import workers as vworkers
+from vsr_sim.serving import workers as vworkers
 
 WORKER = "/held_worker/evaluate_episode"
 

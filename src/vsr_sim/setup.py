@@ -6,8 +6,8 @@ package_name = "vsr_sim"
 # scripts/<name> links to the wrapper that ros2 run finds in lib/vsr_sim/.
 executables = {
     "episode": "vsr_sim.episode_cli:main",
-    "worker": "vsr_sim.worker_node:main",
-    "assigner": "vsr_sim.assigner_node:main",
+    "worker": "vsr_sim.serving.worker_node:main",
+    "assigner": "vsr_sim.serving.assigner_node:main",
 }
 
 setup(

@@ -47,8 +47,8 @@ from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
 from vsr_sim.body import validate
+from vsr_sim.serving.workers import Workers
 from vsr_sim.tasks import Task
-from vsr_sim.workers import Workers
 
 # Test-only: seconds every ask of the BO sleeps first, on the BO thread (a learner whose steps are slow).
 STEP_DELAY = float(os.environ.get("VSR_TEST_STEP_DELAY", "0"))

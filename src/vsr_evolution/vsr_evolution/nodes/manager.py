@@ -79,8 +79,8 @@ from vsr_msgs_py.heartbeats import Servers
 from vsr_msgs_py.logfile import FileLogger
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.trust import Trust
+from vsr_sim.serving.workers import Workers
 from vsr_sim.tasks import make_task
-from vsr_sim.workers import Workers
 
 ROS_OWN = {"use_sim_time", "start_type_description_service"}      # every rclpy node has them
 ACK_TIMEOUT = 1.0            # seconds the finished manager waits for subscribers to take its last messages

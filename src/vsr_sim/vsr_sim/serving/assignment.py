@@ -1,16 +1,17 @@
 """Which simulation workers serve which consumer of episodes (a learner, or a manager
 that verifies results), without ROS.
 
-Each consumer says its demand in its heartbeats (vsr_sim.workers): the most episodes it
-held or had waiting since its last beat, so a job's pause between episodes does not move
-its worker. Each consumer's share is in proportion to its demand; when there are more
-workers than demand, its demand and an even part of the rest if it has any demand (for
-the next burst), or an even part of all if none has any. A worker moves only where it
-serves episodes that wait (`assign`): each move costs the consumers a new client, and
-every process of the domain the discovery of its endpoints. A consumer left with no
-worker of its own (a verifying manager, mostly idle) is lent one of the consumer with the
-most (the next one for the next such consumer), so that its few episodes never wait for
-the next assignment. Everything is ordered by name: the same inputs, the same answer.
+Each consumer says its demand in its heartbeats (vsr_sim.serving.workers): the most
+episodes it held or had waiting since its last beat, so a job's pause between episodes
+does not move its worker. Each consumer's share is in proportion to its demand; when
+there are more workers than demand, its demand and an even part of the rest if it has
+any demand (for the next burst), or an even part of all if none has any. A worker moves
+only where it serves episodes that wait (`assign`): each move costs the consumers a new
+client, and every process of the domain the discovery of its endpoints. A consumer left
+with no worker of its own (a verifying manager, mostly idle) is lent one of the consumer
+with the most (the next one for the next such consumer), so that its few episodes never
+wait for the next assignment. Everything is ordered by name: the same inputs, the same
+answer.
 """
 from collections import defaultdict, deque
 

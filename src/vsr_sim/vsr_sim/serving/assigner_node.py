@@ -4,15 +4,15 @@ clients, and the replies that cross the network, do not grow with the cluster.
 
 It hears the workers' heartbeats and the consumers' (their demand: the most episodes
 held or waiting since their last beat), shares the workers out every ASSIGN_PERIOD and
-when a node joins (vsr_sim.assignment), and publishes to each consumer whose workers
-changed its vsr_msgs/WorkerAssignment on the consumer's ~/workers (latched, signed). A
-worker that falls silent for HEARTBEAT_TIMEOUT, or starts again (a new boot), is taken
-from its consumer or given with its new boot, so the consumer sends the episode it held
-again. It says nothing for its first WARM_UP, while it hears who is there: a restarted
-assigner does not strip the consumers of the workers it has not heard yet. Assigners
-beat their time up: of those alive the longest running assigns (the lower boot if they
-started in the same second), the others say nothing; one that comes to assign tells
-every consumer again. One that hears another under its own name in its first
+when a node joins (vsr_sim.serving.assignment), and publishes to each consumer whose
+workers changed its vsr_msgs/WorkerAssignment on the consumer's ~/workers (latched,
+signed). A worker that falls silent for HEARTBEAT_TIMEOUT, or starts again (a new boot),
+is taken from its consumer or given with its new boot, so the consumer sends the episode
+it held again. It says nothing for its first WARM_UP, while it hears who is there: a
+restarted assigner does not strip the consumers of the workers it has not heard yet.
+Assigners beat their time up: of those alive the longest running assigns (the lower boot
+if they started in the same second), the others say nothing; one that comes to assign
+tells every consumer again. One that hears another under its own name in its first
 HEARTBEAT_TIMEOUT exits with 2. vsr-launch and vsr-campaign start one.
 """
 import argparse
@@ -27,7 +27,7 @@ from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
 from vsr_msgs_py.text import plural
 from vsr_msgs_py.trust import Trust
-from vsr_sim.assignment import assign, served_by
+from vsr_sim.serving.assignment import assign, served_by
 
 ASSIGN_PERIOD = 0.25         # seconds between assignments
 RETELL_PERIOD = 5.0          # seconds after which every consumer is told again, changed or not: one that

@@ -1,13 +1,13 @@
 """vsr-worker: the simulation-worker node, a thin ROS shell over `Arena.run`.
 
-It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time, on
-a single-threaded executor, and says so on /vsr/heartbeats/workers from a thread of its
+It serves ~/evaluate_episode (vsr_msgs/srv/EvaluateEpisode), one episode at a time, on a
+single-threaded executor, and says so on /vsr/heartbeats/workers from a thread of its
 own, so it is heard during long episodes too (the simulator runs Python between its
 steps, which lets the heartbeat thread in). A bad request (invalid body, unknown task,
 wrong-length or non-finite parameters) gets success = false and a message naming the
 problem, an unsigned one an unsigned refusal; one without parameters is a ping, answered
-at once (a consumer's first request over a new client); the node keeps serving, and signs
-its answers.
+at once (a consumer's first request over a new client); the node keeps serving, and
+signs its answers.
 """
 import argparse
 import math
