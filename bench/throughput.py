@@ -9,8 +9,8 @@ shutdown included. Prints `system_over_pool: X` last: the median time of the poo
 runs over the median of the system's (medians: one run slowed by the machine, which
 here happens, does not decide it). Exits with 1 if the files differ.
 
-What the machine allows: the system starts W + 5 processes (launcher, manager, recorder,
-archive, learner, workers), the pool W + 1. Each side's processes are started at once,
+What the machine allows: the system starts W + 6 processes (launcher, manager, recorder,
+archive, assigner, learner, workers), the pool W + 1. Each side's processes are started at once,
 importing their executables' modules (the system's also make an rclpy node) and doing
 nothing else, three times each, alternating; `system_over_pool_ceiling`, printed before
 the ratio, is what `system_over_pool` would be if the system cost nothing but its extra
@@ -31,7 +31,8 @@ RUN = ["--task", "steps", "--strategy", "no-bo", "--pop", str(POP), "--gens", st
        "--n0", "1", "--seed", "1"]
 ORDER = ("system", "pool", "pool", "system", "system", "pool")
 SYSTEM_MODULES = ["vsr_evolution.cli.launch", "vsr_evolution.nodes.manager", "vsr_evolution.nodes.recorder",
-                  "vsr_learner.archive_node", "vsr_learner.learner_node"]     # and vsr_sim.serving.worker_node a worker
+                  "vsr_learner.archive_node", "vsr_sim.serving.assigner_node",
+                  "vsr_learner.learner_node"]                         # and vsr_sim.serving.worker_node a worker
 POOL_MODULES = ["vsr_evolution.cli.evolve"]                                    # and vsr_learner.job a process
 FILES = ("generations.csv", "result.json")
 
