@@ -30,9 +30,11 @@ def evolve_locally(config: RunConfig, out: Path, jobs: int = 1) -> RunResult:
     log.write(f"host {platform.node()}\nstarted {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
               f"command {' '.join(sys.argv)}\njobs {jobs}\n"
               f"evogym {importlib.metadata.version('evogym')}\n")
-    context = multiprocessing.get_context("spawn")
-    episodes_done = context.SimpleQueue()
-    pool = context.Pool(jobs, _count_episodes_into, (episodes_done,)) if jobs > 1 else None
+    pool = episodes_done = None
+    if jobs > 1:
+        context = multiprocessing.get_context("spawn")
+        episodes_done = context.SimpleQueue()
+        pool = context.Pool(jobs, _count_episodes_into, (episodes_done,))
 
     def evaluate(batch):
         if not pool:
