@@ -4,16 +4,18 @@ module's own), so that no node or latched message of one test reaches another, a
 deployment key for the nodes every test starts ($VSR_KEY; ros_helpers.key() signs for
 the test itself), and vsr-evolve's files made once per session for each set of run
 options the tests compare the system with (`reference`: those of ros_helpers.ARGS)."""
+import contextlib
 import itertools
 import os
 import random
+import signal
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import pytest
-from ros_helpers import ARGS, FILES
+from ros_helpers import ARGS, FILES, processes_on_domain
 
 from vsr_msgs_py.signing import ENV, new_key
 
@@ -28,10 +30,15 @@ for _ in range(random.Random(os.getpid()).randint(0, 99)):
 
 @pytest.fixture(autouse=True)
 def ros_domain(monkeypatch):
-    """A fresh ROS_DOMAIN_ID for the test and the processes it starts."""
+    """A fresh ROS_DOMAIN_ID for the test and the processes it starts. Those still on it
+    when the test ends are killed: domains come round again, and a node left by a failed
+    test would talk to a later one."""
     domain = next(_DOMAINS)
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    return domain
+    yield domain
+    for pid in processes_on_domain(domain):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
 
 
 @pytest.fixture(scope="module")

@@ -77,6 +77,21 @@ def stop(process):
         raise AssertionError(f"{process.args} did not end on SIGTERM:\n{output(process)}") from None
 
 
+def stop_all(processes) -> None:
+    """Stop every process, then fail if one did not end with 0: one that fails does not
+    leave the others running."""
+    failures = []
+    for process in processes:
+        try:
+            code = stop(process)
+        except AssertionError as error:
+            failures.append(str(error))
+            continue
+        if code != 0:
+            failures.append(f"{process.args} exited with {code}:\n{output(process)}")
+    assert not failures, "\n".join(failures)
+
+
 def call(executor, client, req):
     future = client.call_async(req)
     executor.spin_until_future_complete(future, timeout_sec=120)

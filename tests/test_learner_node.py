@@ -12,7 +12,7 @@ import rclpy
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
-from ros_helpers import executable, key, output, signed, start, stop
+from ros_helpers import executable, key, output, signed, start, stop_all
 from test_tasks import FOLDING
 
 from vsr_learner.bo import BOSettings
@@ -107,8 +107,7 @@ def test_learner_node(ros_context, executor):
         answer = learn(executor, client, social, processes[1])
         assert not answer.result.samples and "no teachers after 3 s; no archive answered" in answer.message
     finally:
-        for process in processes:
-            assert stop(process) == 0, output(process)
+        stop_all(processes)
     assert "refused to cancel a job" in output(processes[1])
     assert "dropped a learning job: not signed" in output(processes[1])
 
@@ -144,8 +143,7 @@ def test_a_busy_learner_is_heard_and_a_stopped_one_is_not(ros_context, executor)
         assert "/busy_learner/learn" not in servers.alive()
         processes[1].send_signal(signal.SIGCONT)
     finally:
-        for process in processes:
-            assert stop(process) == 0, output(process)
+        stop_all(processes)
 
 
 @pytest.mark.filterwarnings("ignore:failed to send response")     # the stuck worker's answer, once released
@@ -192,6 +190,5 @@ def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor
             output(processes[0])
     finally:
         release.set()
-        for process in processes:
-            assert stop(process) == 0, output(process)
+        stop_all(processes)
         spinner.shutdown()
