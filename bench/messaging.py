@@ -20,6 +20,7 @@ import rclpy
 
 from vsr_msgs.msg import Heartbeat, RunStatus, WorkerAssignment
 from vsr_msgs_py import topics
+from vsr_msgs_py.convert import is_ping
 from vsr_msgs_py.signing import ENV, new_key
 
 PER_PROCESS = 8              # stand-in workers per process (one DDS participant serves them all)
@@ -54,7 +55,7 @@ def fake_workers(names: list[str], episode_seconds: float = 0.0) -> None:
 
     class Worker(worker_node.Worker):
         def on_evaluate(self, request, response):
-            if not self.episodes and len(request.parameters):     # its first episode, not a ping
+            if not self.episodes and not is_ping(request):        # its first episode
                 # One write: lines of the processes sharing the log must not run into each other.
                 os.write(1, f"first {self.get_name()} {time.time()}\n".encode())
             return super().on_evaluate(request, response)

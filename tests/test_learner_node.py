@@ -21,7 +21,7 @@ from vsr_msgs.action import Learn
 from vsr_msgs.msg import Heartbeat
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import job_to_msg, result_fields
+from vsr_msgs_py.convert import is_ping, job_to_msg, result_fields
 from vsr_msgs_py.heartbeats import Servers, send_heartbeats
 from vsr_msgs_py.trust import Trust
 from vsr_sim import body as vbody
@@ -156,7 +156,7 @@ def test_an_episode_a_worker_never_answers_goes_to_another(ros_context, executor
     trust = Trust(stuck, key())
 
     def on_evaluate(request, response):
-        if len(request.parameters):                           # an episode; a ping is answered
+        if not is_ping(request):                              # an episode; a ping is answered
             asked.set()
             release.wait(120)
         return trust.sign(response, request)

@@ -16,6 +16,7 @@ from ros_helpers import key
 from vsr_msgs.msg import WorkerAssignment
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
+from vsr_msgs_py.convert import is_ping
 from vsr_msgs_py.trust import Trust
 from vsr_sim.serving import workers as vworkers
 
@@ -37,7 +38,7 @@ class HeldWorker:
         threading.Thread(target=self.spinner.spin, daemon=True).start()
 
     def on_evaluate(self, request, response):
-        if not len(request.parameters):
+        if is_ping(request):
             response.success = True
             return self.trust.sign(response, request)
         self.asked.append(request)

@@ -19,6 +19,7 @@ from vsr_msgs.msg import (
     Task,
     UnstableEpisodes,
 )
+from vsr_msgs.srv import EvaluateEpisode
 
 BODY_SIDE = 5
 
@@ -49,6 +50,16 @@ def parameters_from_msg(values, field: str = "parameters") -> np.ndarray:
     if x.size and (x.min() < 0.0 or x.max() > 1.0):
         raise ValueError(f"{field} must lie in the box [0, 1]")
     return x
+
+
+def ping_request() -> EvaluateEpisode.Request:
+    """An episode request that asks only for an answer (no parameters), so that a new
+    client knows the worker's answers reach it."""
+    return EvaluateEpisode.Request()
+
+
+def is_ping(request: EvaluateEpisode.Request) -> bool:
+    return not len(request.parameters)
 
 
 def task_to_msg(task) -> Task:

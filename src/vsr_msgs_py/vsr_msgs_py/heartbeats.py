@@ -39,7 +39,7 @@ def send_heartbeats(node: Node, trust: Trust, topic: str, server: str, load: Cal
     boot, sequence = secrets.randbits(64), itertools.count(1)
     ended, wake = threading.Event(), wake or threading.Event()
     for event in (ended, wake):
-        node.context.on_shutdown(event.set)     # rclpy keeps bound methods only (weakly)
+        node.context.on_shutdown(event.set)     # a method: rclpy calls what a plain function returns too
 
     def beat() -> None:
         started, last = time.monotonic(), 0

@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
-from vsr_msgs_py.convert import body_from_msg, parameters_from_msg, task_fields
+from vsr_msgs_py.convert import body_from_msg, is_ping, parameters_from_msg, task_fields
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import unique_name
 from vsr_msgs_py.spin import run
@@ -45,7 +45,7 @@ class Worker(Node):
         if not self.trust.signed(request, "an episode request"):
             response.success, response.message, response.q = False, "not signed with the deployment key", math.nan
             return response
-        if not len(request.parameters):
+        if is_ping(request):
             response.success, response.message, response.q = True, "", math.nan
             return self.trust.sign(response, request)
         self.busy = True

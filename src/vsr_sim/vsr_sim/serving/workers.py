@@ -25,6 +25,7 @@ from rclpy.task import Future
 from vsr_msgs.msg import WorkerAssignment
 from vsr_msgs.srv import EvaluateEpisode
 from vsr_msgs_py import topics
+from vsr_msgs_py.convert import ping_request
 from vsr_msgs_py.heartbeats import send_heartbeats
 from vsr_msgs_py.names import server_name
 from vsr_msgs_py.trust import Trust
@@ -159,7 +160,7 @@ class Workers:
             if call is not None:
                 client.remove_pending_request(call)
             if client.service_is_ready():                                    # a graph query: costly
-                ping = self.trust.sign(EvaluateEpisode.Request())
+                ping = self.trust.sign(ping_request())
                 call = client.call_async(ping)
                 self.pinged[name] = (call, now, ping)
                 call.add_done_callback(lambda call, n=name: self.on_ping(n, call))
