@@ -80,6 +80,9 @@ def test_a_woken_heartbeat_goes_at_once_but_not_sooner_than_the_gap(ros_context)
         end = time.monotonic() + 2 * topics.HEARTBEAT_PERIOD           # past the fast first period
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
+        beats = len(heard)
+        while len(heard) == beats:                                      # just after a beat: the next
+            executor.spin_once(timeout_sec=0.01)                        # of its own is a period away
         first = time.monotonic()
         for told in (5, 6, 7):                                          # woken three times at once
             load[0] = told
